@@ -1,0 +1,1 @@
+"""SimDAT-AV attack injection, physics-aware IDS node and offline evaluation."""

@@ -1,0 +1,1 @@
+"""SimDAT-AV supervisor: clock authority, lockstep barrier, forensic CAN bus, recorder, CLI."""

@@ -1,0 +1,1 @@
+"""SimDAT-AV virtual vehicle: scenario backend, powertrain, brake and sensor ECUs."""

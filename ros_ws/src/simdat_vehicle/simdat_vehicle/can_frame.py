@@ -1,0 +1,42 @@
+"""The CAN frame as every core module sees it (mirror of simdat_msgs/CanFrame)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+MAX_STANDARD_ID = 0x7FF
+MAX_EXTENDED_ID = 0x1FFFFFFF
+NOT_SENT_NS = -1
+
+
+@dataclass(frozen=True, slots=True)
+class CanFrame:
+    """A classic CAN 2.0 data frame.
+
+    Times are simulated nanoseconds. ``bus_time_ns`` is the end of the frame on the bus as
+    decided by arbitration; it is ``NOT_SENT_NS`` while the frame is only queued.
+    ``sender`` is ground truth (who really sent it): an IDS must never read it.
+    """
+
+    arbitration_id: int
+    data: bytes
+    is_extended_id: bool = False
+    sender: str = ''
+    tick: int = 0
+    queued_time_ns: int = 0
+    bus_time_ns: int = NOT_SENT_NS
+
+    def __post_init__(self) -> None:
+        limit = MAX_EXTENDED_ID if self.is_extended_id else MAX_STANDARD_ID
+        if not 0 <= self.arbitration_id <= limit:
+            raise ValueError(f'CAN id 0x{self.arbitration_id:X} out of range (max 0x{limit:X})')
+        if len(self.data) > 8:
+            raise ValueError(f'CAN id 0x{self.arbitration_id:X}: {len(self.data)} data bytes > 8')
+
+    @property
+    def dlc(self) -> int:
+        return len(self.data)
+
+    def delivered(self, bus_time_ns: int) -> CanFrame:
+        """The same frame stamped with its end-of-frame time on the bus."""
+        return replace(self, bus_time_ns=bus_time_ns)

@@ -1,0 +1,66 @@
+"""The lockstep client contract shared by every ECU core (DESIGN.md, tick protocol).
+
+A client computes tick k from its own state and the request only: the world snapshot of tick k
+and the frames the bus delivered during tick k - 1 (Jacobi coupling). ``reset`` is called at
+tick 0 with the run seed, so a client process can serve several runs in a row.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from typing import Generic, Protocol, TypeVar
+
+import numpy as np
+
+from simdat_vehicle.can_frame import CanFrame
+from simdat_vehicle.world import WorldState
+
+StateT = TypeVar('StateT')
+StateT_co = TypeVar('StateT_co', covariant=True)
+
+DEFAULT_TICK_PERIOD_NS = 20_000_000
+
+
+@dataclass(frozen=True, slots=True)
+class StepRequest:
+    tick: int
+    seed: int
+    tick_period_ns: int
+    world: WorldState
+    rx_frames: tuple[CanFrame, ...] = ()
+
+    @property
+    def time_ns(self) -> int:
+        """Start of the tick in simulated nanoseconds."""
+        return self.tick * self.tick_period_ns
+
+
+@dataclass(frozen=True, slots=True)
+class StepResult(Generic[StateT]):
+    tx_frames: tuple[CanFrame, ...]
+    state: StateT
+
+
+class StepClient(Protocol[StateT_co]):
+    """What the supervisor drives, in-process or behind a step service."""
+
+    name: str
+
+    def reset(self, seed: int) -> None: ...
+
+    def step(self, request: StepRequest) -> StepResult[StateT_co]: ...
+
+
+def component_seed_sequence(seed: int, component: str) -> np.random.SeedSequence:
+    """The run seed's child stream for one component, keyed by its stable name.
+
+    The key is a hash of the name, not a spawn index, so adding a component never shifts the
+    streams of the others.
+    """
+    key = int.from_bytes(hashlib.sha256(component.encode()).digest()[:8], 'little')
+    return np.random.SeedSequence(entropy=seed, spawn_key=(key,))
+
+
+def component_rng(seed: int, component: str) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(component_seed_sequence(seed, component)))
