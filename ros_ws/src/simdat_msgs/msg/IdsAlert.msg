@@ -1,7 +1,7 @@
 # One alert raised by the physics-aware IDS.
 
-std_msgs/Header header      # stamp = bus time of the offending frame (simulated)
 uint64 tick                 # tick in which the offending frame was delivered
+int64 bus_time_ns           # bus time of the offending frame (simulated) [ns]
 uint8 RULE_PERIODICITY=0
 uint8 RULE_RANGE=1
 uint8 RULE_BURST=2

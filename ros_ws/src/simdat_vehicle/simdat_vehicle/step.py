@@ -14,6 +14,7 @@ from typing import Generic, Protocol, TypeVar
 import numpy as np
 
 from simdat_vehicle.can_frame import CanFrame
+from simdat_vehicle.errors import TickSequenceError
 from simdat_vehicle.world import WorldState
 
 StateT = TypeVar('StateT')
@@ -64,3 +65,27 @@ def component_seed_sequence(seed: int, component: str) -> np.random.SeedSequence
 
 def component_rng(seed: int, component: str) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(component_seed_sequence(seed, component)))
+
+
+class SequencedClient(Generic[StateT]):
+    """Enforces the tick sequence for a client core, in-process and behind a service alike.
+
+    Tick 0 re-initialises the core from the run seed; any other tick must follow the last one,
+    so a skipped or repeated tick is an error instead of a silent divergence.
+    """
+
+    def __init__(self, core: StepClient[StateT]) -> None:
+        self.core = core
+        self.name = core.name
+        self._last_tick: int | None = None
+
+    def step(self, request: StepRequest) -> StepResult[StateT]:
+        if request.tick == 0:
+            self.core.reset(request.seed)
+        elif self._last_tick is None or request.tick != self._last_tick + 1:
+            raise TickSequenceError(
+                f'{self.name}: got tick {request.tick} after '
+                f'{"none" if self._last_tick is None else self._last_tick}')
+        result = self.core.step(request)
+        self._last_tick = request.tick
+        return result

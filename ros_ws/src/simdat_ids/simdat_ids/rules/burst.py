@@ -1,0 +1,96 @@
+"""Burst: frame counts per id and id mix per sliding window (flooding, fuzzing).
+
+Per frame i, over the window (t_i - W, t_i]: the count of frames of its own id, and the count
+of unexpected "novel" frames: first of their id for more than W although the id is a fast one
+(period < W), or of an id never seen. A flood raises the first; fuzzing (many ids, each once)
+raises the second. Slow ids (mostly novel in training) never count as novel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from simdat_ids.alerts import RULE_BURST, SEVERITY_HIGH, SEVERITY_MEDIUM
+from simdat_ids.alerts import AlertBuilder, AlertColumns
+from simdat_ids.profile import Profile
+from simdat_ids.rules.features import Features, codes
+
+
+@dataclass(frozen=True, eq=False)
+class BurstModel:
+    window_s: float
+    keys: np.ndarray
+    id_count_max: np.ndarray  # threshold per known id [frames per window]
+    unknown_id_count_max: int
+    novel_count_max: int  # threshold on novel frames per window
+    slow: np.ndarray  # per known id: mostly novel in training (period >= window)
+
+
+def window_counts(
+    feat: Features, window_s: float, first_is_novel: np.ndarray, countable: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame: same-id count, novel count in the window, and whether the frame is novel.
+
+    A frame without predecessor is novel where ``first_is_novel``; only ``countable`` frames
+    can be novel at all.
+    """
+    t = feat.time_ns
+    n = t.shape[0]
+    w_ns = int(round(window_s * 1e9))
+    if n == 0:
+        z = np.zeros(0, np.int64)
+        return z, z, np.zeros(0, bool)
+    has = feat.prev >= 0
+    novel = first_is_novel & ~has
+    novel[has] = (t[has] - t[feat.prev[has]]) >= w_ns
+    novel &= countable
+    start = np.searchsorted(t, t - w_ns, side='right')
+    csum = np.concatenate([[0], np.cumsum(novel)])
+    novel_count = csum[np.arange(1, n + 1)] - csum[start]
+    # Same-id sliding count: search inside each id's run of a (dense id, time) composite.
+    _, dense = np.unique(feat.key, return_inverse=True)
+    span = int(t[-1] - t[0]) + 2 * w_ns + 1
+    comp = dense.astype(np.int64) * span + (t - t[0])
+    order = np.argsort(comp, kind='stable')
+    sorted_comp = comp[order]
+    first = np.searchsorted(sorted_comp, comp - w_ns, side='right')
+    pos = np.empty(n, np.int64)
+    pos[order] = np.arange(n)
+    # Ties (same id, same time) count every frame up to and including this one.
+    id_count = pos - first + 1
+    return id_count, novel_count, novel
+
+
+def calibrate(feat: Features, profile: Profile) -> BurstModel:
+    n = feat.key.shape[0]
+    keys = np.unique(feat.key)
+    code = codes(feat.key, keys)
+    _, _, raw_novel = window_counts(feat, profile.window_s, np.zeros(n, bool), np.ones(n, bool))
+    novel_frac = np.bincount(code, raw_novel, keys.shape[0]) / np.bincount(code, None,
+                                                                          keys.shape[0])
+    slow = novel_frac > 0.5
+    id_count, novel_count, _ = window_counts(feat, profile.window_s, np.zeros(n, bool),
+                                             ~slow[code])
+    id_max = np.zeros(keys.shape[0], np.int64)
+    np.maximum.at(id_max, code, id_count)
+    margin = profile.count_margin
+    novel_max = int(novel_count.max()) if novel_count.shape[0] else 0
+    return BurstModel(profile.window_s, keys, id_max + margin, margin, novel_max + margin, slow)
+
+
+def check(feat: Features, model: BurstModel) -> AlertColumns:
+    out = AlertBuilder(RULE_BURST)
+    code = codes(feat.key, model.keys)
+    unknown = code < 0
+    countable = unknown | ~model.slow[np.maximum(code, 0)]
+    id_count, novel_count, novel = window_counts(feat, model.window_s, unknown, countable)
+    limit = np.where(code >= 0, model.id_count_max[np.maximum(code, 0)],
+                     model.unknown_id_count_max)
+    hit = np.nonzero(id_count > limit)[0]
+    out.add(hit, id_count[hit], limit[hit], SEVERITY_HIGH, 'id frame count per window [1]')
+    mix = np.nonzero(novel & (novel_count > model.novel_count_max))[0]
+    out.add(mix, novel_count[mix], float(model.novel_count_max), SEVERITY_MEDIUM,
+            'novel ids per window [1]')
+    return out.build()

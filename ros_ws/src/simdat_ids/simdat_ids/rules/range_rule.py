@@ -1,0 +1,174 @@
+"""Range: signal bounds (DBC/profile and training min/max with margin), DLC per id, and
+alive-counter continuity (a counter field must advance by its learned step).
+
+Without a DBC (``auto_byte_fields``) every byte of every id is a field and every byte and
+nibble is a counter candidate, which is how spoofs that copy a frame but repeat its counter
+are told apart from the genuine frame they shadow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from simdat_ids.alerts import RULE_RANGE, SEVERITY_HIGH, SEVERITY_LOW, SEVERITY_MEDIUM
+from simdat_ids.alerts import AlertBuilder, AlertColumns
+from simdat_ids.profile import Profile
+from simdat_ids.rules.features import Features, codes
+from simdat_ids.signals import decode, decode_raw
+
+N_COUNTER_FIELDS = 24  # 8 bytes then 16 nibbles (high nibble of byte k at 8 + 2k)
+MIN_COUNTER_FRAMES = 50
+COUNTER_CONSISTENCY = 0.995
+# Trained bounds only for enumerated fields (states, flags): a continuous field's training
+# range reflects the manoeuvres of the training drive, not the field's limits.
+MAX_ENUMERATED_VALUES = 16
+
+
+@dataclass(frozen=True, eq=False)
+class RangeModel:
+    keys: np.ndarray  # sorted id keys seen in training
+    dlc_low: np.ndarray
+    dlc_high: np.ndarray
+    byte_low: np.ndarray  # (K, 8) inclusive bounds; only used with auto_byte_fields
+    byte_high: np.ndarray
+    counter_modulus: np.ndarray  # (K, 24); 0 = not a counter
+    counter_step: np.ndarray
+    signal_names: tuple[str, ...]
+    signal_low: np.ndarray  # learned bounds with margin; NaN = signal not seen in training
+    signal_high: np.ndarray
+    signal_modulus: np.ndarray  # alive counters among the signals; 0 = not a counter
+    signal_step: np.ndarray
+
+
+def counter_fields(data: np.ndarray) -> np.ndarray:
+    d = data.astype(np.int64)
+    nib = np.empty((d.shape[0], 16), np.int64)
+    nib[:, 0::2] = d >> 4
+    nib[:, 1::2] = d & 0xF
+    return np.concatenate([d, nib], axis=1)
+
+
+def _learn_counter(values: np.ndarray, prev_values: np.ndarray) -> tuple[int, int]:
+    """(modulus, step) if the field behaves as an alive counter, else (0, 0)."""
+    if values.shape[0] < MIN_COUNTER_FRAMES or np.unique(values).shape[0] < 4:
+        return 0, 0
+    top = int(values.max())
+    for modulus in sorted({top + 1, 1 << max(top, 1).bit_length()}):
+        delta = (values - prev_values) % modulus
+        steps, counts = np.unique(delta, return_counts=True)
+        best = int(np.argmax(counts))
+        if steps[best] != 0 and counts[best] >= COUNTER_CONSISTENCY * delta.shape[0]:
+            return modulus, int(steps[best])
+    return 0, 0
+
+
+def calibrate(feat: Features, profile: Profile) -> RangeModel:
+    batch = feat.batch
+    keys = np.unique(feat.key)
+    code = codes(feat.key, keys)
+    k = keys.shape[0]
+    dlc_low = np.zeros(k, np.int64)
+    dlc_high = np.zeros(k, np.int64)
+    byte_low = np.zeros((k, 8), np.int64)
+    byte_high = np.full((k, 8), 255, np.int64)
+    modulus = np.zeros((k, N_COUNTER_FIELDS), np.int64)
+    step = np.zeros((k, N_COUNTER_FIELDS), np.int64)
+    fields = counter_fields(batch.data) if profile.auto_byte_fields else None
+    order = np.argsort(code, kind='stable')
+    bounds = np.searchsorted(code[order], np.arange(k + 1))
+    for c in range(k):
+        rows = order[bounds[c] : bounds[c + 1]]
+        dlc = batch.dlc[rows].astype(np.int64)
+        dlc_low[c], dlc_high[c] = dlc.min(), dlc.max()
+        if fields is None:
+            continue
+        data = batch.data[rows].astype(np.int64)
+        lo, hi = data.min(axis=0), data.max(axis=0)
+        margin = np.ceil(profile.margin_fraction * (hi - lo)).astype(np.int64)
+        distinct = np.array([np.unique(data[:, b]).shape[0] for b in range(8)])
+        enumerated = (distinct <= MAX_ENUMERATED_VALUES) & profile.learn_byte_states
+        byte_low[c] = np.where(enumerated, np.maximum(lo - margin, 0), 0)
+        byte_high[c] = np.where(enumerated, np.minimum(hi + margin, 255), 255)
+        with_prev = rows[feat.prev[rows] >= 0]
+        for f in range(N_COUNTER_FIELDS):
+            modulus[c, f], step[c, f] = _learn_counter(
+                fields[with_prev, f], fields[feat.prev[with_prev], f]
+            )
+    names = tuple(sorted(profile.signals))
+    s_low = np.full(len(names), np.nan)
+    s_high = np.full(len(names), np.nan)
+    s_mod = np.zeros(len(names), np.int64)
+    s_step = np.zeros(len(names), np.int64)
+    for i, name in enumerate(names):
+        spec = profile.signals[name]
+        rows, values = decode(batch, spec)
+        if rows.shape[0] == 0:
+            continue
+        if np.unique(values).shape[0] <= MAX_ENUMERATED_VALUES:
+            lo, hi = float(values.min()), float(values.max())
+            margin = profile.margin_fraction * (hi - lo) + abs(spec.scale)
+            s_low[i], s_high[i] = lo - margin, hi + margin
+        prev = feat.prev[rows]
+        has = prev >= 0
+        if spec.scale == 1.0 and spec.offset == 0.0 and not spec.signed and has.any():
+            raw = decode_raw(batch.data[rows[has]], spec)
+            raw_prev = decode_raw(batch.data[prev[has]], spec)
+            s_mod[i], s_step[i] = _learn_counter(raw, raw_prev)
+    return RangeModel(keys, dlc_low, dlc_high, byte_low, byte_high, modulus, step,
+                      names, s_low, s_high, s_mod, s_step)
+
+
+def check(feat: Features, model: RangeModel, profile: Profile) -> AlertColumns:
+    out = AlertBuilder(RULE_RANGE)
+    batch = feat.batch
+    code = codes(feat.key, model.keys)
+    known = np.nonzero(code >= 0)[0]
+    kc = code[known]
+    dlc = batch.dlc[known].astype(np.int64)
+    bad = (dlc < model.dlc_low[kc]) | (dlc > model.dlc_high[kc])
+    out.add(known[bad], dlc[bad], model.dlc_high[kc[bad]], SEVERITY_MEDIUM, 'dlc')
+    if profile.auto_byte_fields and known.shape[0]:
+        data = batch.data[known].astype(np.int64)
+        lo, hi = model.byte_low[kc], model.byte_high[kc]
+        excess = np.maximum(lo - data, data - hi)
+        worst = excess.max(axis=1)
+        hit = worst > 0
+        out.add(known[hit], worst[hit], 0.0, SEVERITY_MEDIUM, 'byte outside trained states [1]')
+        # Counter continuity against the previous frame of the same id.
+        prev = feat.prev[known]
+        has = prev >= 0
+        rows, pc = known[has], prev[has]
+        mod = model.counter_modulus[code[rows]]
+        if (mod > 0).any():
+            cur = counter_fields(batch.data[rows])
+            before = counter_fields(batch.data[pc])
+            safe = np.where(mod > 0, mod, 1)
+            miss = (cur - before - model.counter_step[code[rows]]) % safe
+            miss = np.where(mod > 0, miss, 0)
+            jump = miss.max(axis=1)
+            hit = jump > 0
+            out.add(rows[hit], jump[hit], 0.0, SEVERITY_MEDIUM, 'alive counter jump [1]')
+    for i, name in enumerate(model.signal_names):
+        spec = profile.signals.get(name)
+        if spec is None:
+            continue
+        rows, values = decode(batch, spec)
+        if spec.minimum is not None and spec.maximum is not None and spec.maximum > spec.minimum:
+            dev = np.maximum(spec.minimum - values, values - spec.maximum)
+            hit = dev > 0
+            out.add(rows[hit], dev[hit], 0.0, SEVERITY_HIGH, f'{name} outside DBC range')
+        if np.isfinite(model.signal_low[i]):
+            dev = np.maximum(model.signal_low[i] - values, values - model.signal_high[i])
+            hit = dev > 0
+            out.add(rows[hit], dev[hit], 0.0, SEVERITY_LOW, f'{name} outside trained range')
+        if model.signal_modulus[i] > 0:
+            prev = feat.prev[rows]
+            has = prev >= 0
+            raw = decode_raw(batch.data[rows[has]], spec)
+            raw_prev = decode_raw(batch.data[prev[has]], spec)
+            miss = (raw - raw_prev - model.signal_step[i]) % model.signal_modulus[i]
+            hit = miss > 0
+            out.add(rows[has][hit], miss[hit], 0.0, SEVERITY_MEDIUM, f'{name} counter jump')
+    return out.build()

@@ -1,0 +1,117 @@
+"""CDR encoding of core dataclasses for the recording, independent of the DDS middleware.
+
+Fast-CDR leaves alignment padding uninitialised, so bytes from ``rclpy.serialization`` differ
+between processes. The recorder encodes with the rosbags typestore instead (zeroed padding,
+standard little-endian CDR), from the same .msg definitions that colcon built.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from simdat_supervisor.errors import RecordingError
+
+NS_PER_S = 1_000_000_000
+_BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
+
+
+def _simdat_msgs_dir() -> Path:
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    try:
+        return Path(get_package_share_directory('simdat_msgs')) / 'msg'
+    except PackageNotFoundError as err:
+        raise RecordingError('simdat_msgs is not installed: source ros_ws/install/setup.sh '
+                             '(tools/env.sh) first') from err
+
+
+class MessageCatalog:
+    """Message definitions, type hashes and serializers of every recorded type."""
+
+    def __init__(self, msg_dir: Path | None = None) -> None:
+        self._store: Typestore = get_typestore(Stores.ROS2_JAZZY)
+        directory = msg_dir if msg_dir is not None else _simdat_msgs_dir()
+        types: dict[str, Any] = {}
+        for path in sorted(directory.glob('*.msg')):
+            types.update(get_types_from_msg(path.read_text(), f'simdat_msgs/msg/{path.stem}'))
+        if not types:
+            raise RecordingError(f'{directory}: no .msg files')
+        self._store.register(types)
+
+    def msgdef(self, type_name: str) -> str:
+        """The ros2msg schema text (definition plus its dependencies) of a type."""
+        return self._store.generate_msgdef(type_name, ros_version=2)[0]
+
+    def type_hash(self, type_name: str) -> str:
+        return self._store.hash_rihs01(type_name)
+
+    def serialize(self, obj: Any, type_name: str, stamp_ns: int = 0) -> bytes:
+        """CDR bytes of a core dataclass instance as message ``type_name``."""
+        return bytes(self._store.serialize_cdr(self._build(obj, type_name, stamp_ns), type_name))
+
+    def serialize_clock(self, time_ns: int) -> bytes:
+        Clock = self._store.types['rosgraph_msgs/msg/Clock']
+        Time = self._store.types['builtin_interfaces/msg/Time']
+        sec, nanosec = divmod(time_ns, NS_PER_S)
+        return bytes(self._store.serialize_cdr(Clock(clock=Time(sec=sec, nanosec=nanosec)),
+                                               'rosgraph_msgs/msg/Clock'))
+
+    def deserialize(self, data: bytes, type_name: str) -> Any:
+        return self._store.deserialize_cdr(data, type_name)
+
+    def _header(self, stamp_ns: int) -> Any:
+        Header = self._store.types['std_msgs/msg/Header']
+        Time = self._store.types['builtin_interfaces/msg/Time']
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        return Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id='map')
+
+    @lru_cache(maxsize=None)
+    def _plan(self, dc_type: type, type_name: str) -> tuple[tuple[str, str, Any], ...]:
+        hints = typing.get_type_hints(dc_type)
+        plan = []
+        for name, (node, detail) in self._store.fielddefs[type_name][1]:
+            if name == 'header' and detail == 'std_msgs/msg/Header':
+                plan.append((name, 'header', None))
+            elif node == _SEQUENCE and detail[0] == (_BASE, ('uint8', 0)):
+                plan.append((name, 'bytes', None))
+            elif node == _SEQUENCE and detail[0][0] == _NAME:
+                inner = typing.get_args(hints[name])[0]
+                plan.append((name, 'seq', (inner, detail[0][1])))
+            elif node == _NAME:
+                plan.append((name, 'nested', (hints[name], detail)))
+            elif node == _BASE and detail[0] in {'float32', 'float64'}:
+                plan.append((name, 'scalar', float))
+            elif node == _BASE and detail[0] == 'bool':
+                plan.append((name, 'scalar', bool))
+            elif node == _BASE and detail[0] == 'string':
+                plan.append((name, 'scalar', str))
+            elif node == _BASE:
+                plan.append((name, 'scalar', int))
+            else:
+                raise RecordingError(f'{type_name}.{name}: field kind {node} not supported')
+        if not dataclasses.is_dataclass(dc_type):
+            raise RecordingError(f'{dc_type!r} is not a dataclass')
+        return tuple(plan)
+
+    def _build(self, obj: Any, type_name: str, stamp_ns: int) -> Any:
+        values: dict[str, Any] = {}
+        for name, kind, extra in self._plan(type(obj), type_name):
+            if kind == 'scalar':
+                values[name] = extra(getattr(obj, name))
+            elif kind == 'bytes':
+                values[name] = np.frombuffer(bytes(getattr(obj, name)), dtype=np.uint8)
+            elif kind == 'header':
+                values[name] = self._header(stamp_ns)
+            elif kind == 'nested':
+                values[name] = self._build(getattr(obj, name), extra[1], stamp_ns)
+            else:
+                values[name] = [self._build(item, extra[1], stamp_ns)
+                                for item in getattr(obj, name)]
+        return self._store.types[type_name](**values)

@@ -1,0 +1,46 @@
+"""`simdat`: one entry point, one subcommand per module (cantools style).
+
+Errors print as one line ``error: ...`` with a non-zero exit; ``--debug`` shows tracebacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from simdat_supervisor import cli_run, cli_verify
+from simdat_supervisor.errors import SimdatError
+from simdat_vehicle.errors import VehicleError
+
+EXIT_ERROR = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='simdat', description='SimDAT-AV: deterministic '
+                                     'simulation for automotive intrusion detection.')
+    parser.add_argument('--debug', action='store_true', help='show tracebacks on errors')
+    subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    cli_run.add_subparser(subparsers)
+    cli_verify.add_subparser(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except (SimdatError, VehicleError, OSError) as err:
+        if args.debug:
+            raise
+        print(f'error: {err}', file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print('error: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

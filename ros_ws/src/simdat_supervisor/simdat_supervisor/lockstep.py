@@ -1,0 +1,104 @@
+"""The supervisor core: REQUEST -> COMPUTE -> COMMIT with the ack barrier of eq. (1).
+
+ROS-free. The transport decides how requests reach clients (direct calls in ``inprocess``
+mode, step services in ``lockstep`` mode); everything committed is produced here, from acked
+data only, in a fixed order, so the recording does not depend on the transport.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping, Protocol
+
+from simdat_supervisor.errors import SimdatError
+from simdat_supervisor.forensic_bus import BusWindow, ForensicBus
+from simdat_vehicle.can_frame import CanFrame
+from simdat_vehicle.step import SequencedClient, StepClient, StepRequest, StepResult
+from simdat_vehicle.world import WorldState
+
+
+class Transport(Protocol):
+    def step_all(self, request: StepRequest) -> Mapping[str, StepResult[Any]]:
+        """Send REQUEST(k) to every client and return once every Ack(c, k) is in."""
+        ...
+
+
+class Backend(Protocol):
+    def step(self, tick: int, brake_decel_mps2: float) -> WorldState: ...
+
+
+class Recorder(Protocol):
+    def record_tick(self, world: WorldState, results: Mapping[str, StepResult[Any]],
+                    window: BusWindow, tick_period_ns: int) -> None: ...
+
+
+class InProcessTransport:
+    """Calls the same client cores directly: no DDS, same step functions, same bytes."""
+
+    def __init__(self, clients: Mapping[str, StepClient[Any]]) -> None:
+        self._clients = {name: SequencedClient(clients[name]) for name in sorted(clients)}
+
+    def step_all(self, request: StepRequest) -> dict[str, StepResult[Any]]:
+        return {name: client.step(request) for name, client in self._clients.items()}
+
+
+@dataclass(frozen=True, slots=True)
+class Commit:
+    """What COMMIT(k) produced, handed to observers (topics, progress)."""
+
+    world: WorldState
+    results: Mapping[str, StepResult[Any]]
+    window: BusWindow
+
+
+class LockstepEngine:
+    def __init__(self, *, seed: int, tick_period_ns: int, backend: Backend,
+                 transport: Transport, clients: tuple[str, ...], bus: ForensicBus,
+                 recorder: Recorder, suspended_senders: frozenset[str] = frozenset()) -> None:
+        self.seed = seed
+        self.tick_period_ns = tick_period_ns
+        self.backend = backend
+        self.transport = transport
+        self.clients = tuple(sorted(clients))
+        self.bus = bus
+        self.recorder = recorder
+        self.suspended_senders = suspended_senders
+        self.committed_ticks = 0
+
+    def run(self, ticks: int, on_commit: Callable[[Commit], None] | None = None) -> int:
+        """Run ticks 0..ticks-1; returns the number of committed ticks."""
+        rx: tuple[CanFrame, ...] = ()
+        brake_decel_mps2 = 0.0
+        for tick in range(ticks):
+            world = self.backend.step(tick, brake_decel_mps2)
+            request = StepRequest(tick, self.seed, self.tick_period_ns, world, rx)
+            results = self.transport.step_all(request)
+            commit = self._commit(tick, world, results)
+            self.committed_ticks = tick + 1
+            if on_commit is not None:
+                on_commit(commit)
+            rx = commit.window.frames
+            brake = results.get('brake')
+            brake_decel_mps2 = float(brake.state.decel_mps2) if brake is not None else 0.0
+        return self.committed_ticks
+
+    def _commit(self, tick: int, world: WorldState,
+                results: Mapping[str, StepResult[Any]]) -> Commit:
+        missing = [name for name in self.clients if name not in results]
+        if missing:  # a transport bug, never a policy: eq. (1) forbids committing
+            raise SimdatError(f'tick {tick}: no acknowledgement from {", ".join(missing)}')
+        start_ns = tick * self.tick_period_ns
+        end_ns = start_ns + self.tick_period_ns
+        queued = []
+        for name in self.clients:
+            for frame in results[name].tx_frames:
+                if not start_ns <= frame.queued_time_ns < end_ns:
+                    raise SimdatError(f'{name}: frame 0x{frame.arbitration_id:X} queued at '
+                                      f'{frame.queued_time_ns} ns, outside tick {tick}')
+                if frame.sender not in self.suspended_senders:
+                    queued.append(frame)
+        self.bus.submit(queued)
+        window = self.bus.advance(end_ns)
+        ordered = {name: results[name] for name in self.clients}
+        self.recorder.record_tick(world, ordered, window, self.tick_period_ns)
+        return Commit(world, ordered, window)

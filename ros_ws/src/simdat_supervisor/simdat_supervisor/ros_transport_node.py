@@ -1,0 +1,115 @@
+"""The lockstep transport over ROS 2: concurrent step-service calls and the ack barrier."""
+
+from __future__ import annotations
+
+import importlib
+import time
+from typing import Any
+
+from rclpy.client import Client
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.task import Future
+
+from simdat_msgs.msg import CanFrame as CanFrameMsg
+from simdat_msgs.msg import WorldState as WorldStateMsg
+from simdat_supervisor.clients import ClientSpec
+from simdat_supervisor.errors import SimdatError, StallError
+from simdat_vehicle.can_frame import CanFrame
+from simdat_vehicle.msg_conversion import from_msg, to_msg
+from simdat_vehicle.step import StepRequest, StepResult
+
+STALL_POLICIES = ('wait', 'abort')
+_SPIN_SLICE_S = 0.05
+
+
+def service_class(type_name: str) -> Any:
+    """'simdat_msgs/srv/BrakeStep' -> the generated service class."""
+    package, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.srv'), name)
+
+
+class RosTransport:
+    """Sends REQUEST(k) to every client concurrently and waits for all Ack(c, k).
+
+    A client that has not answered after ``stall_timeout_s`` of wall time is reported by
+    name; with policy 'wait' the clock is held and the report repeats, with 'abort' a
+    StallError ends the run. Wall time is used for this diagnostic only.
+    """
+
+    def __init__(self, node: Node, executor: Executor, specs: tuple[ClientSpec, ...],
+                 stall_timeout_s: float, stall_policy: str) -> None:
+        if stall_policy not in STALL_POLICIES:
+            raise SimdatError(f'stall_policy: {stall_policy!r} is not one of {STALL_POLICIES}')
+        self._node = node
+        self._executor = executor
+        self._specs = specs
+        self._stall_timeout_s = stall_timeout_s
+        self._stall_policy = stall_policy
+        self._clients: dict[str, Client] = {
+            spec.name: node.create_client(service_class(spec.service_type), spec.service_name)
+            for spec in specs}
+
+    def missing_services(self) -> list[str]:
+        return [name for name, client in self._clients.items() if not client.service_is_ready()]
+
+    def wait_for_services(self, timeout_s: float) -> None:
+        """Block until every declared client serves its step service (any start order)."""
+        start = time.monotonic()
+        last_report = start
+        while True:
+            missing = self.missing_services()
+            if not missing:
+                return
+            now = time.monotonic()
+            if timeout_s > 0.0 and now - start > timeout_s:
+                raise StallError(f'clients not found after {timeout_s:.0f} s: '
+                                 f'{", ".join(missing)}')
+            if now - last_report >= 2.0:
+                self._node.get_logger().info(f'waiting for clients: {", ".join(missing)}')
+                last_report = now
+            self._executor.spin_once(timeout_sec=_SPIN_SLICE_S)
+
+    def step_all(self, request: StepRequest) -> dict[str, StepResult[Any]]:
+        world = to_msg(request.world, WorldStateMsg, request.time_ns)
+        rx = [to_msg(frame, CanFrameMsg) for frame in request.rx_frames]
+        futures: dict[str, Future] = {}
+        for spec in self._specs:
+            client = self._clients[spec.name]
+            msg = client.srv_type.Request()
+            msg.tick = request.tick
+            msg.seed = request.seed
+            msg.tick_period_ns = request.tick_period_ns
+            msg.world = world
+            msg.rx_frames = rx
+            futures[spec.name] = client.call_async(msg)
+        self._await(request.tick, futures)
+        return {spec.name: self._result(spec, request.tick, futures[spec.name].result())
+                for spec in self._specs}
+
+    def _await(self, tick: int, futures: dict[str, Future]) -> None:
+        deadline = time.monotonic() + self._stall_timeout_s
+        while True:
+            pending = [name for name, future in futures.items() if not future.done()]
+            if not pending:
+                return
+            if time.monotonic() > deadline:
+                names = ', '.join(pending)
+                if self._stall_policy == 'abort':
+                    for name in pending:
+                        self._clients[name].remove_pending_request(futures[name])
+                    raise StallError(f'tick {tick}: no acknowledgement from {names} after '
+                                     f'{self._stall_timeout_s:g} s (stall_policy=abort)')
+                self._node.get_logger().warning(
+                    f'tick {tick}: clock held, waiting for {names} '
+                    f'(> {self._stall_timeout_s:g} s)')
+                deadline = time.monotonic() + self._stall_timeout_s
+            self._executor.spin_once(timeout_sec=_SPIN_SLICE_S)
+
+    @staticmethod
+    def _result(spec: ClientSpec, tick: int, response: Any) -> StepResult[Any]:
+        if response is None or response.tick != tick:
+            got = None if response is None else response.tick
+            raise SimdatError(f'{spec.name}: acknowledgement for tick {got}, expected {tick}')
+        frames = tuple(from_msg(frame, CanFrame) for frame in response.tx_frames)
+        return StepResult(frames, from_msg(response.state, spec.state_class))

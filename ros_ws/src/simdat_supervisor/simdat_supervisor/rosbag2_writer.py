@@ -1,0 +1,160 @@
+"""A streaming rosbag2 writer: ``metadata.yaml`` plus one MCAP file (profile ``ros2``).
+
+Bytes depend only on what is written: the library string is fixed, chunks are compressed with
+zstd (pinned version, recorded in the manifest) and no wall-clock time is stored. Chunks go to
+disk as they fill and the file is flushed after every tick, so after a SIGKILL every message up
+to the last completed chunk is recoverable from the MCAP data section.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from simdat_supervisor.errors import RecordingError
+
+ROSBAG2_VERSION = 9
+MCAP_LIBRARY = 'simdat-av rosbag2 writer 1'
+CHUNK_SIZE_BYTES = 256 * 1024
+CHUNK_COMPRESSION = 'zstd'
+_DURATION_MAX = {'sec': 9223372036, 'nsec': 854775807}
+
+
+@dataclass(frozen=True, slots=True)
+class TopicQos:
+    """The offered QoS recorded with a topic (what a rosbag2 player will offer again)."""
+
+    reliability: str = 'reliable'
+    durability: str = 'volatile'
+    depth: int = 100
+
+    def as_rosbag2(self) -> dict[str, object]:
+        return {
+            'history': 'keep_last',
+            'depth': self.depth,
+            'reliability': self.reliability,
+            'durability': self.durability,
+            'deadline': dict(_DURATION_MAX),
+            'lifespan': dict(_DURATION_MAX),
+            'liveliness': 'automatic',
+            'liveliness_lease_duration': dict(_DURATION_MAX),
+            'avoid_ros_namespace_conventions': False,
+        }
+
+
+@dataclass(slots=True)
+class _Topic:
+    name: str
+    type_name: str
+    type_hash: str
+    qos: TopicQos
+    channel_id: int
+    count: int = 0
+
+
+@dataclass(slots=True)
+class _Span:
+    start_ns: int | None = None
+    end_ns: int = 0
+    count: int = 0
+    topics: dict[str, _Topic] = field(default_factory=dict)
+
+
+class Rosbag2Writer:
+    """Write a rosbag2 folder incrementally; ``close`` writes the summary and metadata."""
+
+    def __init__(self, folder: Path, bag_name: str = 'recording') -> None:
+        self.folder = folder
+        self.mcap_name = f'{bag_name}_0.mcap'
+        try:
+            folder.mkdir(parents=True, exist_ok=False)
+            self._stream: BinaryIO = open(folder / self.mcap_name, 'wb')  # noqa: SIM115
+        except OSError as err:
+            raise RecordingError(f'{folder}: cannot create the recording: {err}') from err
+        self._writer = Writer(self._stream, chunk_size=CHUNK_SIZE_BYTES,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile='ros2', library=MCAP_LIBRARY)
+        self._schemas: dict[str, int] = {}
+        self._span = _Span()
+        self._closed = False
+
+    def add_topic(self, name: str, type_name: str, msgdef: str, type_hash: str,
+                  qos: TopicQos = TopicQos()) -> None:
+        if name in self._span.topics:
+            raise RecordingError(f'{self.folder}: topic {name} added twice')
+        schema_id = self._schemas.get(type_name)
+        if schema_id is None:
+            schema_id = self._writer.register_schema(type_name, 'ros2msg', msgdef.encode())
+            self._schemas[type_name] = schema_id
+        qos_yaml = yaml.safe_dump([qos.as_rosbag2()], sort_keys=False)
+        channel_id = self._writer.register_channel(
+            name, 'cdr', schema_id,
+            {'offered_qos_profiles': qos_yaml, 'topic_type_hash': type_hash})
+        self._span.topics[name] = _Topic(name, type_name, type_hash, qos, channel_id)
+
+    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        entry = self._span.topics[topic]
+        self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=data,
+                                 publish_time=log_time_ns, sequence=entry.count)
+        entry.count += 1
+        span = self._span
+        if span.start_ns is None:
+            span.start_ns = log_time_ns
+        span.end_ns = max(span.end_ns, log_time_ns)
+        span.count += 1
+
+    def flush(self) -> None:
+        self._stream.flush()
+
+    def close(self) -> None:
+        """Finish the MCAP summary and write ``metadata.yaml``; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.finish()
+        self._stream.close()
+        (self.folder / 'metadata.yaml').write_text(yaml.safe_dump(self._metadata(),
+                                                                  sort_keys=False))
+
+    def _metadata(self) -> dict[str, object]:
+        span = self._span
+        start = span.start_ns if span.start_ns is not None else 0
+        duration = span.end_ns - start if span.count else 0
+        topics = [{
+            'topic_metadata': {
+                'name': t.name,
+                'type': t.type_name,
+                'serialization_format': 'cdr',
+                'offered_qos_profiles': [t.qos.as_rosbag2()],
+                'type_description_hash': t.type_hash,
+            },
+            'message_count': t.count,
+        } for t in span.topics.values()]
+        return {'rosbag2_bagfile_information': {
+            'version': ROSBAG2_VERSION,
+            'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': span.count,
+            'topics_with_message_count': topics,
+            'compression_format': '',
+            'compression_mode': '',
+            'relative_file_paths': [self.mcap_name],
+            'files': [{
+                'path': self.mcap_name,
+                'starting_time': {'nanoseconds_since_epoch': start},
+                'duration': {'nanoseconds': duration},
+                'message_count': span.count,
+            }],
+            'custom_data': {'chunk_compression': CHUNK_COMPRESSION,
+                            'chunk_size_bytes': str(CHUNK_SIZE_BYTES)},
+            'ros_distro': 'jazzy',
+        }}
+
+    @property
+    def topic_counts(self) -> dict[str, int]:
+        return {name: t.count for name, t in self._span.topics.items()}

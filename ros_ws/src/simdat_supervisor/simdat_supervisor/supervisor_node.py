@@ -1,0 +1,149 @@
+"""`ros2 run simdat_supervisor supervisor`: the clock authority of the lockstep graph.
+
+It waits for every declared client, then runs REQUEST -> COMPUTE -> COMMIT through the step
+services, publishes /clock and the observer topics at each COMMIT, and records the run.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, qos_profile_system_default
+from rclpy.qos import ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from simdat_msgs.msg import CanFrame as CanFrameMsg
+from simdat_msgs.msg import WorldState as WorldStateMsg
+from simdat_supervisor.clients import DEFAULT_CLIENTS, client_specs
+from simdat_supervisor.errors import SimdatError, StallError
+from simdat_supervisor.lockstep import Commit
+from simdat_supervisor.recording import CLOCK_TOPIC, FRAMES_TOPIC, WORLD_TOPIC
+from simdat_supervisor.ros_transport_node import RosTransport
+from simdat_supervisor.run_session import RunConfig, RunOutcome, execute_run
+from simdat_vehicle.msg_conversion import message_class, to_msg
+from simdat_vehicle.scenario import DEFAULT_SCENARIO_PATH
+
+SUMMARY_PREFIX = 'SIMDAT_SUMMARY '
+EXIT_CONFIG = 2
+EXIT_STALL = 3
+EXIT_INTERRUPTED = 130
+
+
+def _describe(text: str) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, read_only=True)
+
+
+class SupervisorNode(Node):
+    def __init__(self) -> None:
+        super().__init__('supervisor',
+                         parameter_overrides=[Parameter('use_sim_time', value=True)])
+        declare = self.declare_parameter
+        declare('scenario', '', _describe('scenario YAML file; empty for the default drive'))
+        declare('output_dir', '', _describe('run folder to create (must not exist or be empty)'))
+        declare('seed', 42, _describe('run seed; every component stream is spawned from it'))
+        declare('duration_s', 0.0, _describe('simulated duration [s]; 0 for the scenario\'s'))
+        declare('clients', list(DEFAULT_CLIENTS), _describe('active clients of the barrier'))
+        declare('stall_timeout_s', 5.0, _describe('diagnostic timeout per tick [s] (wall)'))
+        declare('stall_policy', 'wait', _describe('on a stall: wait (hold clock) | abort'))
+        declare('startup_timeout_s', 0.0, _describe('wait for clients [s]; 0 waits forever'))
+        declare('interconnect', 'forensic', _describe('CAN interconnect: forensic | live'))
+        self._clock_pub = self.create_publisher(
+            Clock, CLOCK_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC,
+                                                qos_profile_system_default)
+        self._frames_pub = self.create_publisher(CanFrameMsg, FRAMES_TOPIC, 1000)
+        self._state_pubs: dict[str, Any] = {}
+
+    def param(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    def run_config(self) -> RunConfig:
+        scenario = str(self.param('scenario')) or str(DEFAULT_SCENARIO_PATH)
+        output_dir = str(self.param('output_dir'))
+        if not output_dir:
+            raise SimdatError('output_dir: parameter is required')
+        duration_s = float(self.param('duration_s'))
+        return RunConfig(
+            scenario_path=Path(scenario), output_dir=Path(output_dir),
+            seed=int(self.param('seed')), mode='lockstep',
+            interconnect=str(self.param('interconnect')),
+            duration_s=duration_s if duration_s > 0.0 else None,
+            clients=tuple(self.param('clients')),
+            stall_timeout_s=float(self.param('stall_timeout_s')),
+            stall_policy=str(self.param('stall_policy'))).validated()
+
+    def add_state_publishers(self, config: RunConfig) -> None:
+        for spec in client_specs(config.clients):
+            msg_type = message_class(spec.state_type)
+            self._state_pubs[spec.name] = (self.create_publisher(msg_type, spec.state_topic, 10),
+                                           msg_type)
+
+    def publish_commit(self, commit: Commit) -> None:
+        """Observer topics of COMMIT(k); /clock last, at (k + 1) * period."""
+        tick = commit.world.tick
+        period_ns = commit.window.end_ns - commit.window.start_ns
+        stamp_ns = tick * period_ns
+        self._world_pub.publish(to_msg(commit.world, WorldStateMsg, stamp_ns))
+        for name, (publisher, msg_type) in self._state_pubs.items():
+            publisher.publish(to_msg(commit.results[name].state, msg_type, stamp_ns))
+        for frame in commit.window.frames:
+            self._frames_pub.publish(to_msg(frame, CanFrameMsg))
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = divmod(commit.window.end_ns, 1_000_000_000)
+        self._clock_pub.publish(clock)
+
+
+def _summary(outcome: RunOutcome, wall_s: float) -> dict[str, Any]:
+    return {
+        'run_dir': str(outcome.run_dir), 'ticks': outcome.ticks_committed,
+        'ticks_planned': outcome.ticks_planned, 'simulated_s': outcome.simulated_s,
+        'wall_s': wall_s, 'recording_sha256': outcome.recording_sha256,
+    }
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = SupervisorNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    log = node.get_logger()
+    code = 0
+    try:
+        config = node.run_config()
+        node.add_state_publishers(config)
+        transport = RosTransport(node, executor, client_specs(config.clients),
+                                 config.stall_timeout_s, config.stall_policy)
+        log.info(f'waiting for clients: {", ".join(sorted(config.clients))}')
+        transport.wait_for_services(float(node.param('startup_timeout_s')))
+        log.info('all clients ready; starting tick 0')
+        start = time.monotonic()  # wall time for the summary only; never recorded
+        outcome = execute_run(config, transport, node.publish_commit)
+        wall_s = time.monotonic() - start
+        print(SUMMARY_PREFIX + json.dumps(_summary(outcome, wall_s)), flush=True)
+        log.info(f'committed {outcome.ticks_committed} ticks in {wall_s:.2f} s wall')
+    except StallError as err:
+        log.error(f'error: {err}; recording finalised')
+        code = EXIT_STALL
+    except SimdatError as err:
+        log.error(f'error: {err}')
+        code = EXIT_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = EXIT_INTERRUPTED
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()

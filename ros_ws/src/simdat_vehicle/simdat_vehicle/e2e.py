@@ -1,0 +1,40 @@
+"""End-to-end protection of safety-relevant frames, AUTOSAR E2E profile 1 style.
+
+CRC-8/SAE-J1850 (poly 0x1D, init 0xFF, xorout 0xFF; check value 0x4B over b'123456789')
+computed over the data ID (low byte, then high byte) and the payload bytes before the CRC byte,
+plus a 4-bit alive counter that runs 0..14 (15 is invalid in profile 1).
+"""
+
+from __future__ import annotations
+
+COUNTER_MODULO = 15
+
+
+def _make_table() -> tuple[int, ...]:
+    table = []
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        table.append(crc)
+    return tuple(table)
+
+
+_TABLE = _make_table()
+
+
+def crc8_sae_j1850(data: bytes, start: int = 0xFF) -> int:
+    """CRC-8/SAE-J1850 without the final XOR applied by ``e2e_crc``."""
+    crc = start
+    for byte in data:
+        crc = _TABLE[crc ^ byte]
+    return crc
+
+
+def e2e_crc(data_id: int, payload: bytes) -> int:
+    """Profile-1 style CRC over the 16-bit data ID and the protected payload bytes."""
+    return crc8_sae_j1850(bytes((data_id & 0xFF, (data_id >> 8) & 0xFF)) + payload) ^ 0xFF
+
+
+def next_counter(counter: int) -> int:
+    return (counter + 1) % COUNTER_MODULO

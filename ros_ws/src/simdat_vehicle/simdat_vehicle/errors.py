@@ -1,0 +1,26 @@
+"""Exception tree of the vehicle package: one root, one class per kind of failure."""
+
+from __future__ import annotations
+
+
+class VehicleError(Exception):
+    """Root of every error raised by simdat_vehicle."""
+
+
+class ScenarioError(VehicleError):
+    """A scenario file or a backend call that breaks the scenario contract.
+
+    The message reads '<file>: <key>: <reason>'.
+    """
+
+
+class ParameterError(VehicleError):
+    """A vehicle parameter file or value is invalid."""
+
+
+class NetworkError(VehicleError):
+    """The CAN database cannot be loaded, or a frame does not match it."""
+
+
+class TickSequenceError(VehicleError):
+    """A client was asked for a tick that does not follow the one it computed last."""

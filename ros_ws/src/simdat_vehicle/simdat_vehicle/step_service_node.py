@@ -1,0 +1,77 @@
+"""The thin ROS side of every lockstep client: one step service, message <-> dataclass.
+
+The node computes nothing itself: it converts the request, calls the client core through the
+same ``SequencedClient`` the in-process mode uses, and returns the acknowledgement.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from simdat_msgs.msg import CanFrame as CanFrameMsg
+from simdat_vehicle.can_frame import CanFrame
+from simdat_vehicle.msg_conversion import from_msg, to_msg
+from simdat_vehicle.step import SequencedClient, StepClient, StepRequest
+from simdat_vehicle.world import WorldState
+
+
+class StepServiceNode(Node):
+    """Serves ``/simdat/<name>/step`` for one client core."""
+
+    def __init__(self, name: str, service_type: Any, state_msg_type: Any,
+                 core: StepClient[Any]) -> None:
+        super().__init__(name, parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self.declare_parameter('step_delay_s', 0.0, ParameterDescriptor(
+            description='fault injection: wall-clock delay before each acknowledgement [s]',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+        self._delay_s = float(self.get_parameter('step_delay_s').value)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._client = SequencedClient(core)
+        self._state_msg_type = state_msg_type
+        self._service = self.create_service(service_type, f'/simdat/{name}/step', self._on_step)
+        self.get_logger().info(f'serving /simdat/{name}/step')
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            if param.name == 'step_delay_s':
+                self._delay_s = float(param.value)
+        return SetParametersResult(successful=True)
+
+    def _on_step(self, request: Any, response: Any) -> Any:
+        if self._delay_s > 0.0:
+            time.sleep(self._delay_s)  # wall-clock stall on purpose: it must not change bytes
+        step_request = StepRequest(
+            tick=request.tick, seed=request.seed, tick_period_ns=request.tick_period_ns,
+            world=from_msg(request.world, WorldState),
+            rx_frames=tuple(from_msg(f, CanFrame) for f in request.rx_frames))
+        result = self._client.step(step_request)
+        stamp_ns = step_request.time_ns
+        response.tick = request.tick
+        response.tx_frames = [to_msg(f, CanFrameMsg) for f in result.tx_frames]
+        response.state = to_msg(result.state, self._state_msg_type, stamp_ns)
+        return response
+
+
+def run_client_node(name: str, service_type: Any, state_msg_type: Any,
+                    core_factory: Callable[[], StepClient[Any]],
+                    args: list[str] | None = None) -> None:
+    """The Jazzy main() of a client node process."""
+    rclpy.init(args=args)
+    node = StepServiceNode(name, service_type, state_msg_type, core_factory())
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
