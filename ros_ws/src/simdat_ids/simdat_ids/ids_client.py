@@ -5,6 +5,7 @@ from __future__ import annotations
 from simdat_ids.alerts import RULE_PERIODICITY, SEVERITY_MEDIUM
 from simdat_ids.ids_state import IdsAlert, IdsState
 from simdat_vehicle.can_database import VehicleNetwork
+from simdat_vehicle.scenario import ScenarioConfig
 from simdat_vehicle.step import StepRequest, StepResult
 
 
@@ -13,7 +14,9 @@ class IdsClient:
 
     _JITTER_NS = 2_000_000
 
-    def __init__(self, network: VehicleNetwork | None = None) -> None:
+    def __init__(self, scenario: ScenarioConfig | None = None,
+                 network: VehicleNetwork | None = None) -> None:
+        del scenario
         network = network or VehicleNetwork.load()
         self._period_ns = {m.frame_id: (m.cycle_time or 0) * 1_000_000
                            for m in network.database.messages}

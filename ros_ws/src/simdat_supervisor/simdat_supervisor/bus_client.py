@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from simdat_supervisor.can_bits import frame_bits
+from simdat_vehicle.scenario import ScenarioConfig
 from simdat_vehicle.step import StepRequest, StepResult
 
 INTERCONNECT_FORENSIC = 0
@@ -27,7 +28,9 @@ class BusClient:
 
     name = 'bus'
 
-    def __init__(self, bitrate_bps: int = 500_000) -> None:
+    def __init__(self, scenario: ScenarioConfig | None = None,
+                 bitrate_bps: int = 500_000) -> None:
+        del scenario
         self.bitrate_bps = bitrate_bps
 
     def reset(self, seed: int) -> None:

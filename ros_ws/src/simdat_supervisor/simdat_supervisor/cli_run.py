@@ -62,8 +62,9 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 
 def run_inprocess(config: RunConfig) -> dict[str, Any]:
     specs = client_specs(config.clients)
-    transport = InProcessTransport({spec.name: spec.factory() for spec in specs})
-    _, ticks = planned_ticks(config, load_run_scenario(config))
+    scenario = load_run_scenario(config)
+    transport = InProcessTransport({spec.name: spec.factory(scenario) for spec in specs})
+    _, ticks = planned_ticks(config, scenario)
     progress = Progress(ticks, 'inprocess')
 
     def on_commit(commit: Commit) -> None:

@@ -13,6 +13,7 @@ from simdat_vehicle.brake_ecu import BrakeEcu
 from simdat_vehicle.ecu_states import BrakeState, PowertrainState, SensorState
 from simdat_vehicle.powertrain_ecu import PowertrainEcu
 from simdat_vehicle.sensor_ecu import SensorEcu
+from simdat_vehicle.scenario import ScenarioConfig
 from simdat_vehicle.step import StepClient
 
 
@@ -24,7 +25,7 @@ class ClientSpec:
     service_type: str     # simdat_msgs/srv/<X>Step
     state_type: str       # simdat_msgs/msg/<X>State
     state_class: type
-    factory: Callable[[], StepClient[Any]]
+    factory: Callable[[ScenarioConfig], StepClient[Any]]
 
     @property
     def service_name(self) -> str:

@@ -7,6 +7,8 @@ parameters. Output is streamed line by line, prefixed with the node name.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
 import os
 import signal
@@ -22,7 +24,14 @@ from simdat_supervisor.errors import ConfigError, SimdatError
 from simdat_supervisor.run_session import RunConfig
 
 SUMMARY_PREFIX = 'SIMDAT_SUMMARY '
+_PR_SET_PDEATHSIG = 1
 _STOP_GRACE_S = 5.0
+
+
+def _die_with_parent() -> None:
+    """In the child: SIGKILL when the runner dies, so no node outlives a crashed runner."""
+    libc = ctypes.CDLL(ctypes.util.find_library('c'), use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 def executable(package: str, name: str) -> Path:
@@ -107,7 +116,8 @@ class LockstepGraph:
         if name in self._procs and self._procs[name].popen.poll() is None:
             raise SimdatError(f'{name} is already running')
         popen = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                 stdin=subprocess.DEVNULL, text=True, env=self._environment())
+                                 stdin=subprocess.DEVNULL, text=True, env=self._environment(),
+                                 preexec_fn=_die_with_parent)
         reader = threading.Thread(target=self._pump, args=(name, popen), daemon=True)
         reader.start()
         self._procs[name] = _Process(name, popen, reader)
@@ -126,7 +136,8 @@ class LockstepGraph:
         specs = {s.name: s for s in client_specs(self.config.clients)}
         for name in (names if names is not None else specs):
             spec = specs[name]
-            params = {'use_sim_time': True, **self.client_params.get(name, {})}
+            params = {'use_sim_time': True, 'scenario': str(self.config.scenario_path),
+                      **self.client_params.get(name, {})}
             self._spawn(name, node_command(spec.package, spec.executable, params))
 
     def start_supervisor(self) -> None:

@@ -113,6 +113,8 @@ def _summary(outcome: RunOutcome, wall_s: float) -> dict[str, Any]:
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = SupervisorNode()
+    # The barrier loop drives spin_once itself; rclpy's EventsExecutor does not complete
+    # client futures from spin_once here, so the supervisor keeps the single-threaded one.
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     log = node.get_logger()

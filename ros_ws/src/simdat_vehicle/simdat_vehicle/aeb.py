@@ -3,10 +3,12 @@
 Staging follows the usual Euro NCAP AEB Car-to-Car pattern (forward collision warning first,
 then partial, then full braking as time-to-collision shrinks; Euro NCAP AEB C2C test
 protocol v4.x). Thresholds are the typical values of production systems: warning at
-TTC < 2.6 s, partial braking (4 m/s^2) at TTC < 1.6 s, full braking (9 m/s^2) at
-TTC < 0.9 s. Hysteresis: a stage is left only when TTC exceeds its entry threshold by
-hysteresis_s, or the target has been lost for lost_target_ticks; full braking also holds
-until standstill (or until the target stops closing). Pure: step(params, state, detections, ego_speed_mps) -> (state, outputs).
+TTC < 2.6 s, partial braking (4 m/s^2) at TTC < 2.0 s, full braking (9 m/s^2) at
+TTC < 1.2 s (early enough to absorb the ~0.3 s build-up of brake_hydraulics).
+Hysteresis: a stage is left only when TTC exceeds its entry threshold by hysteresis_s, or
+the target has been lost for lost_target_ticks; full braking holds until standstill (or
+until the target stops closing).
+Pure: step(params, state, detections, ego_speed_mps) -> (state, outputs).
 """
 
 from __future__ import annotations
@@ -25,8 +27,8 @@ STAGE_FULL = 3
 @dataclass(frozen=True, slots=True)
 class AebParams:
     warning_ttc_s: float = 2.6
-    partial_ttc_s: float = 1.6
-    full_ttc_s: float = 0.9
+    partial_ttc_s: float = 2.0
+    full_ttc_s: float = 1.2
     partial_decel_mps2: float = 4.0
     full_decel_mps2: float = 9.0
     hysteresis_s: float = 0.3

@@ -5,6 +5,7 @@ from __future__ import annotations
 from simdat_vehicle.can_database import VehicleNetwork
 from simdat_vehicle.ecu_states import BrakeState
 from simdat_vehicle.ecu_transmitter import CyclicTransmitter
+from simdat_vehicle.scenario import ScenarioConfig
 from simdat_vehicle.step import StepRequest, StepResult
 
 MPS_TO_KMH = 3.6
@@ -17,7 +18,9 @@ class BrakeEcu:
     _TIME_CONSTANT_S = 0.12
     _PA_PER_MPS2 = 1.0e6
 
-    def __init__(self, network: VehicleNetwork | None = None) -> None:
+    def __init__(self, scenario: ScenarioConfig | None = None,
+                 network: VehicleNetwork | None = None) -> None:
+        del scenario  # the weather and the world arrive with every request
         self._network = network or VehicleNetwork.load()
         self._tx = CyclicTransmitter(self._network, 'BRAKE', self.name)
         self._request_mps2 = 0.0

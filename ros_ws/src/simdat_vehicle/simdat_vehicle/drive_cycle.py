@@ -2,10 +2,11 @@
 
 UN ECE R83 (type I test, operating cycle): the elementary urban cycle (ECE-15, 195 s) is run
 four times (Part One, 780 s), followed by the extra-urban cycle (EUDC, Part Two, 400 s):
-1180 s and 11.01 km in total (the regulation quotes 4 x 1.013 km + 6.955 km). Each segment is (duration [s], speed at its end [km/h]);
-speed is linear within a segment, so accelerations are those of the tables (e.g. 1.04 m/s^2
-for 0..15 km/h in 4 s). Gear-change segments hold the speed, except operation 22 of ECE-15,
-where the table's speed falls from 35 to 32 km/h during the 2 s gear change.
+1180 s and 11.01 km in total (the regulation quotes 4 x 1.013 km + 6.955 km). Each segment
+is (duration [s], speed at its end [km/h]); speed is linear within a segment, so the
+accelerations are those of the tables (e.g. 1.04 m/s^2 for 0..15 km/h in 4 s). Gear-change
+segments hold the speed, except operation 22 of ECE-15, where the speed falls from 35 to
+32 km/h during the 2 s gear change.
 """
 
 from __future__ import annotations

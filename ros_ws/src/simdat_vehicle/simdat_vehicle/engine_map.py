@@ -92,7 +92,8 @@ def build_engine_map(
         t_full = _interp(engine.full_load_speed_radps, engine.full_load_torque_nm, speed)
         t_fric = friction_torque_nm(engine, speed)
         t_ind_full = t_full + t_fric
-        fuel_per_ind_nm = speed / (engine.indicated_efficiency * engine.fuel_lower_heating_value_jpkg)
+        fuel_per_ind_nm = speed / (
+            engine.indicated_efficiency * engine.fuel_lower_heating_value_jpkg)
         torque_row = []
         fuel_row = []
         for j in range(throttle_count):

@@ -131,9 +131,11 @@ def step(
         clutch_torque = traction_torque * trans.efficiency / ratio
     kinematic_speed = wheel_speed * ratio
 
-    # Launch device: slip below the launch (traction) or idle (coasting) speed.
-    if clutch_torque > 0.0:
-        slip_target = launch.launch_speed_radps + launch.launch_speed_gain_radps_per_nm * clutch_torque
+    # Launch device: slip below the launch speed (pulling away in first) or below idle
+    # (any gear: the clutch opens rather than stall the engine).
+    if clutch_torque > 0.0 and tstate.gear == 1 and not tstate.shift_in_progress:
+        slip_target = (launch.launch_speed_radps
+                       + launch.launch_speed_gain_radps_per_nm * clutch_torque)
     else:
         slip_target = engine.idle_speed_radps
     previous = state.base_engine_speed_radps

@@ -7,6 +7,7 @@ import math
 from simdat_vehicle.can_database import VehicleNetwork
 from simdat_vehicle.ecu_states import PowertrainState
 from simdat_vehicle.ecu_transmitter import CyclicTransmitter
+from simdat_vehicle.scenario import ScenarioConfig
 from simdat_vehicle.step import StepRequest, StepResult
 
 RADPS_TO_RPM = 60.0 / (2.0 * math.pi)
@@ -21,7 +22,9 @@ class PowertrainEcu:
     _TYRE_RADIUS_M = 0.316
     _IDLE_RADPS = 800.0 / RADPS_TO_RPM
 
-    def __init__(self, network: VehicleNetwork | None = None) -> None:
+    def __init__(self, scenario: ScenarioConfig | None = None,
+                 network: VehicleNetwork | None = None) -> None:
+        del scenario  # the weather and the world arrive with every request
         self._tx = CyclicTransmitter(network or VehicleNetwork.load(), 'POWERTRAIN', self.name)
         self._gear = 1
 

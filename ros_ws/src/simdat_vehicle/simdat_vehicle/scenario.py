@@ -47,6 +47,9 @@ class EgoConfig:
     max_accel_mps2: float = 2.0
     max_decel_mps2: float = 3.0
     speed_gain_per_s: float = 0.5
+    follow_time_gap_s: float = 1.5
+    """Gap keeping to the lead (0 disables: the ego then ignores the lead)."""
+    standstill_gap_m: float = 5.0
 
     def target_speed_mps(self, t_s: float) -> float:
         target = self.initial_speed_mps
@@ -188,7 +191,7 @@ def parse_scenario(doc: Any, source: str = '<memory>') -> ScenarioConfig:
 
     ego_raw = c.mapping(root.get('ego'), 'ego', (
         'initial_speed_mps', 'speed_profile', 'max_accel_mps2', 'max_decel_mps2',
-        'speed_gain_per_s'))
+        'speed_gain_per_s', 'follow_time_gap_s', 'standstill_gap_m'))
     profile_raw = ego_raw.get('speed_profile', [])
     if not isinstance(profile_raw, list):
         raise c.error('ego.speed_profile', 'expected a list of {t_s, speed_mps}')
@@ -213,7 +216,10 @@ def parse_scenario(doc: Any, source: str = '<memory>') -> ScenarioConfig:
         max_decel_mps2=c.number(ego_raw, 'max_decel_mps2', 'ego', 3.0, minimum=0.0,
                                 strict_minimum=True, maximum=12.0),
         speed_gain_per_s=c.number(ego_raw, 'speed_gain_per_s', 'ego', 0.5, minimum=0.0,
-                                  strict_minimum=True))
+                                  strict_minimum=True),
+        follow_time_gap_s=c.number(ego_raw, 'follow_time_gap_s', 'ego', 1.5, minimum=0.0,
+                                   maximum=10.0),
+        standstill_gap_m=c.number(ego_raw, 'standstill_gap_m', 'ego', 5.0, minimum=0.0))
 
     lead_raw = c.mapping(root.get('lead'), 'lead', ('present', 'initial_gap_m',
                                                      'initial_speed_mps'))

@@ -10,7 +10,8 @@ Two backends with one API, ``step(tick, brake_decel_mps2) -> WorldState``:
 
 Tick semantics (DESIGN.md): step(0, .) returns the initial snapshot; step(k, brake) advances
 from k-1 to k with the brake deceleration committed at k-1 and returns the snapshot of k.
-Ego longitudinal motion follows the scenario's target speed within its acceleration limits,
+Ego longitudinal motion follows the scenario's target speed within its acceleration limits
+(and keeps a time gap to the lead when the scenario asks for it),
 but while the brake model reports a deceleration, that deceleration is the ego's (no instant
 stop is possible because the brake model cannot produce one).
 """
@@ -31,16 +32,29 @@ VEHICLE_LENGTH_M = 5.0
 CUT_IN_DURATION_S = 2.0
 _STATION_GAIN_PER_S2 = 0.5
 _STATION_DAMPING_PER_S = 1.5
+_GAP_GAIN_PER_S2 = 0.2
+_GAP_RATE_GAIN_PER_S = 0.6
 
 
 def ego_accel_mps2(ego: EgoConfig, t_s: float, speed_mps: float, brake_decel_mps2: float,
-                   dt_s: float) -> float:
-    """Scenario speed tracking, overridden by the brake model's deceleration."""
+                   dt_s: float, lead_range_m: float = math.nan,
+                   lead_range_rate_mps: float = math.nan) -> float:
+    """Scenario speed tracking with gap keeping, overridden by the brake model's deceleration.
+
+    Gap keeping is a constant-time-gap follower (ACC-like), limited to max_decel_mps2, so a
+    hard-braking lead still needs the brake (AEB) to be avoided.
+    """
     if brake_decel_mps2 > BRAKE_ACTIVE_MPS2:
         accel = -brake_decel_mps2
     else:
         error = ego.target_speed_mps(t_s) - speed_mps
-        accel = min(max(ego.speed_gain_per_s * error, -ego.max_decel_mps2), ego.max_accel_mps2)
+        accel = ego.speed_gain_per_s * error
+        if ego.follow_time_gap_s > 0.0 and math.isfinite(lead_range_m):
+            desired_gap = ego.standstill_gap_m + ego.follow_time_gap_s * speed_mps
+            follow = _GAP_GAIN_PER_S2 * (lead_range_m - desired_gap) + (
+                _GAP_RATE_GAIN_PER_S * lead_range_rate_mps)
+            accel = min(accel, follow)
+        accel = min(max(accel, -ego.max_decel_mps2), ego.max_accel_mps2)
     if speed_mps + accel * dt_s < 0.0:
         accel = -speed_mps / dt_s  # stop, never reverse
     return accel
@@ -103,11 +117,13 @@ class KinematicBackend:
     def step(self, tick: int, brake_decel_mps2: float) -> WorldState:
         if self._clock.advance(tick):
             self._advance((tick - 1) * self._dt, brake_decel_mps2)
-        return self._snapshot(tick)
+        self._last = self._snapshot(tick)
+        return self._last
 
     def _advance(self, t_s: float, brake_decel_mps2: float) -> None:
         dt = self._dt
-        self._ego_a = ego_accel_mps2(self._scenario.ego, t_s, self._ego_v, brake_decel_mps2, dt)
+        self._ego_a = ego_accel_mps2(self._scenario.ego, t_s, self._ego_v, brake_decel_mps2, dt,
+                                     self._last.lead_range_m, self._last.lead_range_rate_mps)
         self._ego_x += self._ego_v * dt + 0.5 * self._ego_a * dt * dt
         self._ego_v += self._ego_a * dt
         if self._scenario.lead.present:
@@ -235,7 +251,8 @@ class ScenarioBackend:
     def step(self, tick: int, brake_decel_mps2: float) -> WorldState:
         if self._clock.advance(tick):
             self._advance((tick - 1) * self._dt, brake_decel_mps2)
-        return self._snapshot(tick)
+        self._last = self._snapshot(tick)
+        return self._last
 
     def _advance(self, t_s: float, brake_decel_mps2: float) -> None:
         dt = self._dt
@@ -255,7 +272,8 @@ class ScenarioBackend:
                 self.cut_in.target_speed = event.speed_mps
         self.road.act()
         self._ego_a = ego_accel_mps2(self._scenario.ego, t_s, float(self.ego.speed),
-                                     brake_decel_mps2, dt)
+                                     brake_decel_mps2, dt, self._last.lead_range_m,
+                                     self._last.lead_range_rate_mps)
         self.ego.action = {'steering': 0.0, 'acceleration': self._ego_a}
         self.road.step(dt)
 

@@ -9,6 +9,7 @@ import numpy as np
 from simdat_vehicle.can_database import VehicleNetwork
 from simdat_vehicle.ecu_states import RadarTarget, SensorState
 from simdat_vehicle.ecu_transmitter import CyclicTransmitter
+from simdat_vehicle.scenario import ScenarioConfig
 from simdat_vehicle.step import StepRequest, StepResult, component_rng
 
 
@@ -19,7 +20,9 @@ class SensorEcu:
     _RATE_SIGMA_MPS = 0.05
     _MAX_RANGE_M = 200.0
 
-    def __init__(self, network: VehicleNetwork | None = None) -> None:
+    def __init__(self, scenario: ScenarioConfig | None = None,
+                 network: VehicleNetwork | None = None) -> None:
+        del scenario  # the weather and the world arrive with every request
         self._tx = CyclicTransmitter(network or VehicleNetwork.load(), 'SENSOR', self.name)
         self._rng: np.random.Generator = component_rng(0, self.name)
 

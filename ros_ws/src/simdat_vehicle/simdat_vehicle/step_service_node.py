@@ -6,18 +6,22 @@ same ``SequencedClient`` the in-process mode uses, and returns the acknowledgeme
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from typing import Any, Callable
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_vehicle.can_frame import CanFrame
+from simdat_vehicle.errors import VehicleError
 from simdat_vehicle.msg_conversion import from_msg, to_msg
+from simdat_vehicle.scenario import DEFAULT_SCENARIO_PATH, ScenarioConfig, load_scenario
 from simdat_vehicle.step import SequencedClient, StepClient, StepRequest
 from simdat_vehicle.world import WorldState
 
@@ -26,8 +30,11 @@ class StepServiceNode(Node):
     """Serves ``/simdat/<name>/step`` for one client core."""
 
     def __init__(self, name: str, service_type: Any, state_msg_type: Any,
-                 core: StepClient[Any]) -> None:
+                 core_factory: Callable[[ScenarioConfig], StepClient[Any]]) -> None:
         super().__init__(name, parameter_overrides=[Parameter('use_sim_time', value=True)])
+        self.declare_parameter('scenario', str(DEFAULT_SCENARIO_PATH), ParameterDescriptor(
+            description='scenario YAML (the same file as the supervisor\'s)', read_only=True))
+        core = core_factory(load_scenario(str(self.get_parameter('scenario').value)))
         self.declare_parameter('step_delay_s', 0.0, ParameterDescriptor(
             description='fault injection: wall-clock delay before each acknowledgement [s]',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
@@ -59,13 +66,32 @@ class StepServiceNode(Node):
         return response
 
 
+EXECUTOR_ENV = 'SIMDAT_EXECUTOR'
+
+
+def make_executor() -> Executor:
+    """SingleThreadedExecutor, or rclpy's EventsExecutor with SIMDAT_EXECUTOR=events."""
+    choice = os.environ.get(EXECUTOR_ENV, 'single')
+    if choice == 'events':
+        from rclpy.experimental.events_executor import EventsExecutor
+        return EventsExecutor()
+    if choice != 'single':
+        raise ValueError(f'{EXECUTOR_ENV}={choice!r}: expected single or events')
+    return SingleThreadedExecutor()
+
+
 def run_client_node(name: str, service_type: Any, state_msg_type: Any,
-                    core_factory: Callable[[], StepClient[Any]],
+                    core_factory: Callable[[ScenarioConfig], StepClient[Any]],
                     args: list[str] | None = None) -> None:
     """The Jazzy main() of a client node process."""
     rclpy.init(args=args)
-    node = StepServiceNode(name, service_type, state_msg_type, core_factory())
-    executor = SingleThreadedExecutor()
+    try:
+        node = StepServiceNode(name, service_type, state_msg_type, core_factory)
+    except VehicleError as err:  # bad scenario or parameter file: one line, no traceback
+        print(f'error: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    executor = make_executor()
     executor.add_node(node)
     try:
         executor.spin()

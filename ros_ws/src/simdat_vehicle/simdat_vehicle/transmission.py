@@ -54,7 +54,9 @@ def initial_transmission_state(params: TransmissionParams) -> TransmissionState:
         time_since_shift_s=math.inf, shock_elapsed_s=math.inf, shock_torque_amplitude_nm=0.0)
 
 
-def engine_torque_in_gear_nm(params: TransmissionParams, gear: int, wheel_torque_nm: float) -> float:
+def engine_torque_in_gear_nm(
+    params: TransmissionParams, gear: int, wheel_torque_nm: float
+) -> float:
     """Engine torque that delivers ``wheel_torque_nm`` in ``gear`` (losses on the driving side)."""
     ratio = params.overall_ratio(gear)
     if wheel_torque_nm >= 0.0:
@@ -93,7 +95,8 @@ def gear_costs(
     finite = [f for f in fuel if f != math.inf]
     if not finite:
         # Nothing meets the reserve: the gear with the most wheel torque is the only choice.
-        fuel = [0.0 if g == best_effort_gear else math.inf for g in range(1, params.gear_count + 1)]
+        fuel = [0.0 if g == best_effort_gear else math.inf
+                for g in range(1, params.gear_count + 1)]
         finite = [0.0]
     fuel_min = min(finite)
     scale = max(fuel_min, emap.idle_fuel_kgps[0])

@@ -1,7 +1,7 @@
 # The SimDAT-AV virtual car, decoded through its DBC (simdat_vehicle/dbc/simdat_vehicle.dbc).
-# Drivetrain figures are PLACEHOLDERS (a typical 6-speed compact car) until
-# simdat_vehicle/config/vehicle.yaml lands; align gear_ratios, final_drive_ratio and
-# tyre_radius_m with it then.
+# Drivetrain figures from simdat_vehicle/config/vehicle.yaml (7-speed DQ200 DSG, 205/55 R16):
+# that gearbox has two final drives (4.800 for gears 1-4, 3.429 for 5-7), so gear_ratios here
+# are the overall ratios gear x final drive and final_drive_ratio is 1.
 name: simdat
 dbc: {package: simdat_vehicle, path: dbc/simdat_vehicle.dbc}
 signals:
@@ -32,9 +32,10 @@ kinematic:
     engine_speed: EngineSpeed
     gear: GearActual
     wheel_speeds: [WheelSpeedFL, WheelSpeedFR]   # driven (front) axle
-    gear_ratios: {1: 3.58, 2: 2.02, 3: 1.35, 4: 1.03, 5: 0.84, 6: 0.69}   # placeholder
-    final_drive_ratio: 3.94   # placeholder
-    tyre_radius_m: 0.316      # placeholder (205/55 R16)
+    gear_ratios: {1: 18.072, 2: 10.9104, 3: 7.3488, 4: 5.3856, 5: 4.032504, 6: 3.260979,
+                  7: 2.726055}
+    final_drive_ratio: 1.0
+    tyre_radius_m: 0.308      # vehicle.yaml tyre_rolling_radius_m
     min_speed_mps: 2.0        # below this the torque converter decouples engine and wheels
     max_age_s: 0.05
   consistency_groups:

@@ -43,8 +43,8 @@ class RangeModel:
 
 
 def counter_fields(data: np.ndarray) -> np.ndarray:
-    d = data.astype(np.int64)
-    nib = np.empty((d.shape[0], 16), np.int64)
+    d = data.astype(np.int16)
+    nib = np.empty((d.shape[0], 16), np.int16)
     nib[:, 0::2] = d >> 4
     nib[:, 1::2] = d & 0xF
     return np.concatenate([d, nib], axis=1)
@@ -137,17 +137,19 @@ def check(feat: Features, model: RangeModel, profile: Profile) -> AlertColumns:
         hit = worst > 0
         out.add(known[hit], worst[hit], 0.0, SEVERITY_MEDIUM, 'byte outside trained states [1]')
         # Counter continuity against the previous frame of the same id.
+        # Only frames of ids that have a counter, in int16 (fields are at most 8 bits).
+        has_counter = (model.counter_modulus > 0).any(axis=1)
         prev = feat.prev[known]
-        has = prev >= 0
-        rows, pc = known[has], prev[has]
-        mod = model.counter_modulus[code[rows]]
-        if (mod > 0).any():
+        sel = (prev >= 0) & has_counter[kc]
+        rows, pc = known[sel], prev[sel]
+        if rows.shape[0]:
+            mod = model.counter_modulus[code[rows]].astype(np.int16)
+            step = model.counter_step[code[rows]].astype(np.int16)
             cur = counter_fields(batch.data[rows])
             before = counter_fields(batch.data[pc])
-            safe = np.where(mod > 0, mod, 1)
-            miss = (cur - before - model.counter_step[code[rows]]) % safe
-            miss = np.where(mod > 0, miss, 0)
-            jump = miss.max(axis=1)
+            safe = np.where(mod > 0, mod, np.int16(1))
+            miss = np.where(mod > 0, (cur - before - step) % safe, np.int16(0))
+            jump = miss.max(axis=1).astype(np.int64)
             hit = jump > 0
             out.add(rows[hit], jump[hit], 0.0, SEVERITY_MEDIUM, 'alive counter jump [1]')
     for i, name in enumerate(model.signal_names):

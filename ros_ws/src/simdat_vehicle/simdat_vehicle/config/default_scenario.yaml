@@ -17,6 +17,7 @@ ego:
     - {t_s: 0.0, speed_mps: 25.0}
   max_accel_mps2: 2.0
   max_decel_mps2: 3.0
+  follow_time_gap_s: 1.5    # ACC-like gap keeping; cannot stop for a 6 m/s^2 lead alone
 lead:
   present: true
   initial_gap_m: 40.0
@@ -25,6 +26,6 @@ weather:
   rain_mm_h: 2.0            # light rain (AMS: < 2.5 mm/h)
   fog_visibility_m: .inf    # no fog
 events:
-  - {type: lead_brake, t_s: 30.0, decel_mps2: 8.0}
+  - {type: lead_brake, t_s: 30.0, decel_mps2: 6.0}
 attacks: []
 ids: {}

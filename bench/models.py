@@ -1,0 +1,116 @@
+"""Cost per 20 ms tick of each vehicle model and scenario backend (prints, never asserts).
+
+    PYTHONPATH=ros_ws/src/simdat_vehicle python bench/models.py [--ticks N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from simdat_vehicle import aeb, brake_hydraulics, drive_cycle, lidar, powertrain, radar
+from simdat_vehicle import scenario_backend
+from simdat_vehicle.ecu_states import RadarTarget
+from simdat_vehicle.scenario import load_scenario
+from simdat_vehicle.step import component_rng
+from simdat_vehicle.vehicle_params import load_vehicle_params
+
+DT = 0.02
+
+
+def _time(label: str, ticks: int, body: Callable[[int], None]) -> None:
+    body(0)  # warm-up (tick 0), then ticks 1..N
+    start = time.perf_counter()
+    for k in range(1, ticks + 1):
+        body(k)
+    cost_us = (time.perf_counter() - start) / ticks * 1e6
+    print(f'{label:<42s} {cost_us:9.1f} us/tick')
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--ticks', type=int, default=20_000)
+    args = parser.parse_args(argv)
+    ticks = args.ticks
+    vehicle = load_vehicle_params()
+
+    pt_params = powertrain.default_params()
+    _, speed, accel = drive_cycle.sampled(drive_cycle.NEDC, DT)
+    pt_state = [powertrain.initial_state(pt_params)]
+
+    def pt_body(k: int) -> None:
+        i = k % len(speed)
+        pt_state[0], _ = powertrain.step(pt_params, pt_state[0], powertrain.PowertrainInputs(
+            float(speed[i]), float(accel[i]), 0.0, bool(accel[i] < -0.5)), DT)
+    _time('powertrain (NEDC)', ticks, pt_body)
+
+    b_params = brake_hydraulics.params_for_vehicle(vehicle)
+    b_state = [brake_hydraulics.initial_state(b_params)]
+
+    def brake_body(k: int) -> None:
+        request = 8.0 if (k // 50) % 2 else 0.0
+        b_state[0], _ = brake_hydraulics.step(b_params, b_state[0], request, DT)
+    _time('brake hydraulics (20 x 1 ms sub-steps)', ticks, brake_body)
+
+    r_params = radar.RadarParams()
+    r_state = [radar.initial_state(r_params)]
+    r_rng = component_rng(1, 'radar')
+    truth = (radar.RadarTruth(40.0, -2.0, 0.01), radar.RadarTruth(120.0, 1.0, -0.05),
+             radar.RadarTruth(80.0, 0.0, 0.2))
+
+    def radar_body(k: int) -> None:
+        r_state[0], *_ = radar.step(r_params, r_state[0], truth, 5.0, r_rng)
+    _time('radar (3 targets, rain 5 mm/h)', ticks, radar_body)
+
+    l_params = lidar.LidarParams()
+    l_rng = component_rng(1, 'lidar')
+    _time('lidar (rain 5 mm/h, fog 800 m)', ticks,
+          lambda k: lidar.step(l_params, 5.0, 800.0, l_rng) and None)
+
+    a_params = aeb.AebParams()
+    a_state = [aeb.initial_state(a_params)]
+    dets = (RadarTarget(30.0, -8.0, 0.0, 20.0), RadarTarget(60.0, 1.0, 0.1, 15.0))
+
+    def aeb_body(k: int) -> None:
+        a_state[0], _ = aeb.step(a_params, a_state[0], dets, 20.0)
+    _time('aeb', ticks, aeb_body)
+
+    scenario = load_scenario()
+    kin = dataclasses.replace(scenario, environment=dataclasses.replace(
+        scenario.environment, backend='kinematic'), duration_s=1e6)
+    kin_backend = scenario_backend.KinematicBackend(kin, 1)
+    _time('kinematic backend', ticks, lambda k: kin_backend.step(k, 0.0) and None)
+
+    hw_ticks = min(ticks, scenario.tick_count)
+    for count in (0, scenario.environment.vehicles_count, 20):
+        hw = dataclasses.replace(scenario, environment=dataclasses.replace(
+            scenario.environment, vehicles_count=count))
+        backend = scenario_backend.ScenarioBackend(hw, 1)
+        def road_body(k: int, backend: scenario_backend.ScenarioBackend = backend) -> None:
+            backend.step(k, 0.0)
+        _time(f'highway-env road.act/step ({count + 2} vehicles)', hw_ticks - 1, road_body)
+        _env_step(count, hw_ticks // 4)
+
+
+def _env_step(vehicles_count: int, ticks: int) -> None:
+    import gymnasium
+    import highway_env  # noqa: F401  (registers the environments)
+
+    env = gymnasium.make('highway-v0', render_mode=None, config={
+        'simulation_frequency': int(round(1 / DT)), 'policy_frequency': int(round(1 / DT)),
+        'vehicles_count': vehicles_count + 1, 'duration': 1e9, 'lanes_count': 3,
+        'offscreen_rendering': True})
+    env.reset(seed=1)
+    action = 1  # IDLE of the default DiscreteMetaAction space
+    _time(f'highway-env env.step ({vehicles_count + 2} vehicles)', ticks,
+          lambda k: env.step(action) and None)
+    env.close()
+
+
+if __name__ == '__main__':
+    main()
