@@ -16,3 +16,4 @@ uint8 ATTACK_SECOC_REPLAY=10
 uint8 attack                # ATTACK_* constant of the active attack; ATTACK_NONE when idle
 bool active                 # true while the attack window covers this tick
 uint32 frames_injected      # frames queued by the attacker in this tick [1]
+string suspended_ecu        # ECU whose frames the bus drops in this tick (suspension); empty if none

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from simdat_ids.attacker_client import AttackerClient, AttackState
 from simdat_ids.ids_client import IdsClient
 from simdat_ids.ids_state import IdsState
 from simdat_supervisor.bus_client import BusClient, BusState
@@ -37,6 +38,8 @@ class ClientSpec:
 
 
 CLIENTS: dict[str, ClientSpec] = {spec.name: spec for spec in (
+    ClientSpec('attacker', 'simdat_ids', 'attacker', 'simdat_msgs/srv/AttackStep',
+               'simdat_msgs/msg/AttackState', AttackState, AttackerClient),
     ClientSpec('brake', 'simdat_vehicle', 'brake', 'simdat_msgs/srv/BrakeStep',
                'simdat_msgs/msg/BrakeState', BrakeState, BrakeEcu),
     ClientSpec('bus', 'simdat_supervisor', 'bus', 'simdat_msgs/srv/BusStep',

@@ -89,13 +89,17 @@ class LockstepEngine:
             raise SimdatError(f'tick {tick}: no acknowledgement from {", ".join(missing)}')
         start_ns = tick * self.tick_period_ns
         end_ns = start_ns + self.tick_period_ns
+        suspended = set(self.suspended_senders)
+        attacker = results.get('attacker')
+        if attacker is not None and attacker.state.suspended_ecu:
+            suspended.add(attacker.state.suspended_ecu)  # the suspension attack silences it
         queued = []
         for name in self.clients:
             for frame in results[name].tx_frames:
                 if not start_ns <= frame.queued_time_ns < end_ns:
                     raise SimdatError(f'{name}: frame 0x{frame.arbitration_id:X} queued at '
                                       f'{frame.queued_time_ns} ns, outside tick {tick}')
-                if frame.sender not in self.suspended_senders:
+                if frame.sender not in suspended:
                     queued.append(frame)
         self.bus.submit(queued)
         window = self.bus.advance(end_ns)

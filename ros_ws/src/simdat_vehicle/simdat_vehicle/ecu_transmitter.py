@@ -7,6 +7,7 @@ from typing import Mapping
 from simdat_vehicle.can_database import MessageSpec, VehicleNetwork, release_times_ns
 from simdat_vehicle.can_frame import CanFrame
 from simdat_vehicle.e2e import next_counter
+from simdat_vehicle.secoc import SecOcSender
 
 
 class CyclicTransmitter:
@@ -26,12 +27,15 @@ class CyclicTransmitter:
         self._counters = {}
 
     def frames(self, tick: int, tick_period_ns: int,
-               signals: Mapping[str, Mapping[str, float]]) -> tuple[CanFrame, ...]:
+               signals: Mapping[str, Mapping[str, float]],
+               secoc: SecOcSender | None = None) -> tuple[CanFrame, ...]:
+        """Frames released in ``tick``; SecOC messages are authenticated with ``secoc``."""
         frames = []
         for spec in self.specs:
             for release_ns in release_times_ns(spec, tick, tick_period_ns):
                 counter = self._counters.get(spec.name, 0)
-                data = self.network.encode(spec.name, signals.get(spec.name, {}), counter)
+                data = self.network.encode(spec.name, signals.get(spec.name, {}), counter,
+                                           secoc=secoc if spec.secoc else None, tick=tick)
                 self._counters[spec.name] = next_counter(counter)
                 frames.append(CanFrame(spec.frame_id, data, sender=self.sender, tick=tick,
                                        queued_time_ns=release_ns))

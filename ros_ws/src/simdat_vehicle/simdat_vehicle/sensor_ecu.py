@@ -1,60 +1,87 @@
-"""The sensor ECU core: radar detections of the lead vehicle and the AEB function."""
+"""The sensor ECU core: 77 GHz radar and LiDAR under rain and fog, and the AEB function.
+
+The AEB function reads the radar objects from the bus (RADAR_OBJECT frames delivered during the
+previous tick), as an ADAS function behind a radar on the vehicle CAN does: one tick of
+transport latency, and a ghost object injected on the bus reaches it like a real one.
+"""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from simdat_vehicle import aeb, lidar, radar
 from simdat_vehicle.can_database import VehicleNetwork
 from simdat_vehicle.ecu_states import RadarTarget, SensorState
 from simdat_vehicle.ecu_transmitter import CyclicTransmitter
 from simdat_vehicle.scenario import ScenarioConfig
+from simdat_vehicle.secoc import SecOcSender
 from simdat_vehicle.step import StepRequest, StepResult, component_rng
+
+
+RADAR_OBJECT_ID = 0x200
 
 
 class SensorEcu:
     name = 'sensor'
 
-    _RANGE_SIGMA_M = 0.1
-    _RATE_SIGMA_MPS = 0.05
-    _MAX_RANGE_M = 200.0
-
     def __init__(self, scenario: ScenarioConfig | None = None,
                  network: VehicleNetwork | None = None) -> None:
-        del scenario  # the weather and the world arrive with every request
-        self._tx = CyclicTransmitter(network or VehicleNetwork.load(), 'SENSOR', self.name)
-        self._rng: np.random.Generator = component_rng(0, self.name)
+        del scenario  # the weather arrives with the world snapshot of every tick
+        self._network = network or VehicleNetwork.load()
+        self._tx = CyclicTransmitter(self._network, 'SENSOR', self.name)
+        self._radar_params = radar.RadarParams()
+        self._lidar_params = lidar.LidarParams()
+        self._aeb_params = aeb.AebParams()
+        self.reset(0)
 
     def reset(self, seed: int) -> None:
         self._tx.reset()
-        self._rng = component_rng(seed, self.name)
+        # Separate streams: changing the LiDAR draws never shifts the radar's.
+        self._radar_rng: np.random.Generator = component_rng(seed, 'sensor.radar')
+        self._lidar_rng: np.random.Generator = component_rng(seed, 'sensor.lidar')
+        self._radar_state = radar.initial_state(self._radar_params)
+        self._aeb_state = aeb.initial_state(self._aeb_params)
+        self._secoc = SecOcSender(seed)
 
     def step(self, request: StepRequest) -> StepResult[SensorState]:
         world = request.world
-        targets: tuple[RadarTarget, ...] = ()
-        ttc_s = math.inf
-        noise = self._rng.standard_normal(2)
-        if world.lead_present and world.lead_range_m <= self._MAX_RANGE_M:
-            target = RadarTarget(
-                range_m=world.lead_range_m + self._RANGE_SIGMA_M * float(noise[0]),
-                range_rate_mps=world.lead_range_rate_mps + self._RATE_SIGMA_MPS * float(noise[1]),
-                azimuth_rad=0.0, snr_db=20.0)
-            targets = (target,)
-            if target.range_rate_mps < 0.0:
-                ttc_s = target.range_m / -target.range_rate_mps
-        decel = 8.0 if ttc_s < 1.0 else 4.0 if ttc_s < 1.8 else 0.0
-        state = SensorState(tick=request.tick, radar_targets=targets,
-                            radar_detection_range_m=self._MAX_RANGE_M, ttc_s=ttc_s,
-                            aeb_decel_request_mps2=decel)
-        nearest = targets[0] if targets else None
+        self._radar_state, detections, detection_range_m, clutter_db = radar.step(
+            self._radar_params, self._radar_state, radar.truth_from_world(world),
+            world.rain_mm_h, self._radar_rng)
+        lidar_out = lidar.step(self._lidar_params, world.rain_mm_h, world.fog_visibility_m,
+                               self._lidar_rng)
+        self._aeb_state, aeb_out = aeb.step(self._aeb_params, self._aeb_state,
+                                            self._bus_objects(request), world.ego_speed_mps)
+        state = SensorState(
+            tick=request.tick, radar_targets=detections,
+            radar_detection_range_m=detection_range_m, radar_clutter_db=clutter_db,
+            lidar_return_count=lidar_out.return_count, lidar_max_range_m=lidar_out.max_range_m,
+            ttc_s=aeb_out.ttc_s, aeb_decel_request_mps2=aeb_out.decel_request_mps2)
+        nearest = aeb.in_path_target(self._aeb_params, detections)
         signals = {
-            'AEB_COMMAND': {'AEB_DecelRequest': decel, 'AEB_Active': float(decel > 0.0)},
+            'AEB_COMMAND': {'AEB_DecelRequest': aeb_out.decel_request_mps2,
+                            'AEB_Active': float(aeb_out.decel_request_mps2 > 0.0)},
             'RADAR_OBJECT': {
                 'ObjRange': nearest.range_m if nearest else 0.0,
                 'ObjRangeRate': nearest.range_rate_mps if nearest else 0.0,
+                'ObjAzimuth': nearest.azimuth_rad if nearest else 0.0,
                 'ObjValid': float(nearest is not None),
                 'ObjSnr': nearest.snr_db if nearest else -20.0},
-            'SENSOR_STATUS': {'RadarDetectionRange': self._MAX_RANGE_M},
+            'SENSOR_STATUS': {'RadarDetectionRange': detection_range_m,
+                              'RadarClutterLevel': max(0.0, clutter_db),
+                              'LidarReturnCount': lidar_out.return_count,
+                              'LidarMaxRange': lidar_out.max_range_m},
         }
-        return StepResult(self._tx.frames(request.tick, request.tick_period_ns, signals), state)
+        frames = self._tx.frames(request.tick, request.tick_period_ns, signals, self._secoc)
+        return StepResult(frames, state)
+
+    def _bus_objects(self, request: StepRequest) -> tuple[RadarTarget, ...]:
+        objects = []
+        for frame in request.rx_frames:
+            if frame.arbitration_id != RADAR_OBJECT_ID or len(frame.data) != 8:
+                continue
+            signals = self._network.decode(RADAR_OBJECT_ID, frame.data)
+            if signals['ObjValid'] >= 1.0:
+                objects.append(RadarTarget(signals['ObjRange'], signals['ObjRangeRate'],
+                                           signals['ObjAzimuth'], signals['ObjSnr']))
+        return tuple(objects)
