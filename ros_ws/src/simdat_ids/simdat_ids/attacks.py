@@ -2,9 +2,13 @@
 
 Configured from a list of dicts ``{type, start_tick, duration_ticks, ...params}``. Per tick,
 ``Attacker.step(tick, tick_period_ns, rx_frames, rng)`` returns the frames to queue (sender
-'attacker', queued inside the tick), the ECU the bus must silence (suspension) and labels.
-Spoofs are protocol-correct: they copy the victim's last frame, continue its alive counter and
-recompute its E2E CRC.
+'attacker', queued inside the tick), the client the bus must silence and per-frame labels.
+
+Spoofs are protocol-correct: they decode the victim's last frame through the DBC, change the
+attacked signals, continue its alive counter and re-encode it (E2E CRC included) through the
+shared VehicleNetwork. A *masquerade* (default for rpm_spoof and speed_spoof) silences the
+victim ECU and sends every message of it on its DBC schedule, so period, counter, CRC and
+ranges stay right and only physics can tell.
 """
 
 from __future__ import annotations
@@ -15,19 +19,33 @@ from typing import Any
 
 import numpy as np
 
-from simdat_ids.e2e_crc import e2e_crc
 from simdat_ids.errors import ProfileError
+from simdat_vehicle.can_database import MessageSpec, VehicleNetwork, release_times_ns
 from simdat_vehicle.can_frame import CanFrame
+from simdat_vehicle.e2e import next_counter
 
 ATTACK_TYPES = (
     'flooding', 'fuzzing', 'replay', 'suspension', 'rpm_spoof', 'speed_spoof', 'brake_spoof',
     'ghost_target', 'secoc_forgery', 'secoc_replay',
 )
-# Frame layouts of the SimDAT DBC used by the spoofs: id, counter (byte, shift), CRC byte.
-ENGINE_ID, WHEEL_ID, BRAKE_ID, AEB_ID, RADAR_ID = 0x100, 0x1A0, 0xC0, 0xA0, 0x200
-_COUNTER = {ENGINE_ID: (5, 0), BRAKE_ID: (6, 4), AEB_ID: (2, 4)}
-_CRC_BYTE = {ENGINE_ID: 7, BRAKE_ID: 7, AEB_ID: 3}
 SENDER = 'attacker'
+# Victim message of every spoof, and the signals it overrides: (param, default, signals).
+_SPOOFS: dict[str, tuple[str, tuple[tuple[str, float, tuple[str, ...]], ...]]] = {
+    'rpm_spoof': ('ENGINE_DATA', (('rpm', 6500.0, ('EngineSpeed',)),)),
+    'speed_spoof': ('WHEEL_SPEEDS', (('speed_kmh', 150.0, (
+        'WheelSpeedFL', 'WheelSpeedFR', 'WheelSpeedRL', 'WheelSpeedRR')),)),
+    'brake_spoof': ('BRAKE_STATUS', (('pressure_pa', 1.5e7, ('BrakeLinePressure',)),
+                                     ('decel_mps2', 9.0, ('BrakeDecel',)))),
+    'ghost_target': ('RADAR_OBJECT', (('range_m', 8.0, ('ObjRange',)),
+                                      ('range_rate_mps', -10.0, ('ObjRangeRate',)),
+                                      ('valid', 1.0, ('ObjValid',)))),
+    'secoc_forgery': ('AEB_COMMAND', (('decel_mps2', 9.0, ('AEB_DecelRequest',)),
+                                      ('active', 1.0, ('AEB_Active',)))),
+    'secoc_replay': ('AEB_COMMAND', ()),
+}
+# Extra messages a masquerade keeps consistent with the spoof (speed_spoof: reference speed).
+_COMPANIONS = {'speed_spoof': {'VEHICLE_SPEED': ('speed_kmh', 150.0, ('VehicleSpeed',))}}
+_MASQUERADE_DEFAULT = {'rpm_spoof': True, 'speed_spoof': True}
 
 
 @dataclass(frozen=True)
@@ -39,6 +57,10 @@ class AttackSpec:
 
     def active(self, tick: int) -> bool:
         return self.start_tick <= tick < self.start_tick + self.duration_ticks
+
+    @property
+    def masquerade(self) -> bool:
+        return bool(self.params.get('masquerade', _MASQUERADE_DEFAULT.get(self.type, False)))
 
 
 @dataclass(frozen=True)
@@ -59,36 +81,50 @@ def parse_attacks(config: Sequence[Mapping[str, Any]]) -> tuple[AttackSpec, ...]
             start, dur = int(item['start_tick']), int(item['duration_ticks'])
         except (KeyError, TypeError, ValueError) as err:
             raise ProfileError(f'{where}: start_tick and duration_ticks must be ints') from err
+        if start < 0 or dur < 1:
+            raise ProfileError(f'{where}: start_tick must be >= 0 and duration_ticks >= 1')
         params = {k2: v for k2, v in item.items() if k2 not in ('type', 'start_tick',
                                                                    'duration_ticks')}
+        for name in params:
+            if name not in _allowed_params(str(kind)):
+                raise ProfileError(f'{where}.{name}: unknown parameter of {kind} (allowed: '
+                                   f'{", ".join(_allowed_params(str(kind)))})')
         out.append(AttackSpec(str(kind), start, dur, params))
     return tuple(out)
 
 
-def _set_counter(data: bytearray, frame_id: int, value: int) -> None:
-    byte, shift = _COUNTER[frame_id]
-    data[byte] = (data[byte] & ~(0xF << shift) & 0xFF) | ((value % 15) << shift)
+def _allowed_params(kind: str) -> tuple[str, ...]:
+    if kind == 'flooding':
+        return ('frames_per_tick', 'id')
+    if kind == 'fuzzing':
+        return ('frames_per_tick',)
+    if kind == 'replay':
+        return ('frames_per_tick',)
+    if kind == 'suspension':
+        return ('ecu',)
+    names = ['masquerade'] if kind in ('rpm_spoof', 'speed_spoof', 'brake_spoof') else []
+    if kind == 'secoc_replay':
+        names.append('delay_ticks')
+    return tuple(names + [p for p, _, _ in _SPOOFS[kind][1]])
 
 
-def _counter(data: bytes, frame_id: int) -> int:
-    byte, shift = _COUNTER[frame_id]
-    return (data[byte] >> shift) & 0xF
-
-
-def _seal(data: bytearray, frame_id: int) -> bytes:
-    crc_at = _CRC_BYTE.get(frame_id)
-    if crc_at is not None:
-        data[crc_at] = e2e_crc(frame_id, bytes(data[:crc_at]))
-    return bytes(data)
+def client_of(ecu: str) -> str:
+    """Lockstep client name of a DBC node (POWERTRAIN -> powertrain)."""
+    return ecu.strip().lower()
 
 
 class Attacker:
-    """Stateful only in what it has seen on the bus (last frame per id, recorded frames)."""
+    """Stateful only in what it has seen on the bus and in the counters it continues."""
 
-    def __init__(self, attacks: Sequence[AttackSpec]) -> None:
+    def __init__(self, attacks: Sequence[AttackSpec], network: VehicleNetwork | None = None
+                 ) -> None:
         self.attacks = tuple(attacks)
+        self.network = network or VehicleNetwork.load()
+        self._by_id = {m.frame_id: m.name for m in self.network.database.messages}
         self._last: dict[int, CanFrame] = {}
+        self._history: dict[int, list[CanFrame]] = {}
         self._recorded: list[CanFrame] = []
+        self._counter: dict[str, int] = {}  # next alive counter per spoofed message
 
     def step(
         self, tick: int, tick_period_ns: int, rx_frames: Sequence[CanFrame],
@@ -97,22 +133,32 @@ class Attacker:
         for f in rx_frames:
             if f.sender != SENDER:
                 self._last[f.arbitration_id] = f
+                hist = self._history.setdefault(f.arbitration_id, [])
+                hist.append(f)
+                del hist[:-64]  # enough for secoc_replay delays of ~1 s of 20 ms frames
+                name = self._by_id.get(f.arbitration_id)
+                if name is not None:  # a genuine frame resets the counter we would continue
+                    self._counter.pop(name, None)
         t0 = tick * tick_period_ns
         frames: list[CanFrame] = []
         labels: list[int] = []
         suspended = None
         for k, spec in enumerate(self.attacks):
-            p = spec.params
-            if spec.type == 'replay' and not spec.active(tick) and tick < spec.start_tick:
+            if spec.type == 'replay' and tick < spec.start_tick:
                 self._recorded.extend(f for f in rx_frames if f.sender != SENDER)
             if not spec.active(tick):
                 continue
             made = self._make(spec, tick, t0, tick_period_ns, rng)
             if spec.type == 'suspension':
-                suspended = str(p.get('ecu', 'POWERTRAIN'))
+                suspended = client_of(str(spec.params.get('ecu', 'powertrain')))
+            elif spec.masquerade:
+                suspended = client_of(self.network.spec(_SPOOFS[spec.type][0]).sender)
             frames.extend(made)
             labels.extend([k] * len(made))
-        return TickOutput(tuple(frames), suspended, tuple(labels))
+        order = sorted(range(len(frames)), key=lambda i: (frames[i].queued_time_ns,
+                                                          frames[i].arbitration_id))
+        return TickOutput(tuple(frames[i] for i in order), suspended,
+                          tuple(labels[i] for i in order))
 
     def _frame(self, frame_id: int, data: bytes, tick: int, t_ns: int) -> CanFrame:
         return CanFrame(frame_id, data, sender=SENDER, tick=tick, queued_time_ns=t_ns)
@@ -135,52 +181,86 @@ class Attacker:
         if kind == 'replay':
             if not self._recorded:
                 return []
-            # Replays the recording in order, one recorded tick's worth per tick.
-            per_tick = max(1, len(self._recorded) // max(1, spec.start_tick))
+            # Replays the recording in order, one recorded tick's worth per tick by default.
+            per_tick = int(p.get('frames_per_tick',
+                                 max(1, len(self._recorded) // max(1, spec.start_tick))))
             off = (tick - spec.start_tick) * per_tick
             chunk = [self._recorded[(off + i) % len(self._recorded)] for i in range(per_tick)]
             return [self._frame(f.arbitration_id, f.data, tick, t0 + i * dt // len(chunk))
                     for i, f in enumerate(chunk)]
         if kind == 'suspension':
             return []
-        if kind in ('rpm_spoof', 'speed_spoof', 'brake_spoof', 'ghost_target',
-                    'secoc_forgery', 'secoc_replay'):
-            return self._spoof(kind, p, tick, t0, dt, rng)
-        raise ProfileError(f'unknown attack type {kind!r}')
-
-    def _spoof(
-        self, kind: str, p: Mapping[str, Any], tick: int, t0: int, dt: int,
-        rng: np.random.Generator,
-    ) -> list[CanFrame]:
-        fid = {'rpm_spoof': ENGINE_ID, 'speed_spoof': WHEEL_ID, 'brake_spoof': BRAKE_ID,
-               'ghost_target': RADAR_ID, 'secoc_forgery': AEB_ID, 'secoc_replay': AEB_ID}[kind]
-        last = self._last.get(fid)
-        if last is None:
+        if kind == 'secoc_replay':
+            return self._secoc_replay(spec, tick, t0, dt)
+        if spec.masquerade:
+            return self._masquerade(spec, tick, dt)
+        message = _SPOOFS[kind][0]
+        frame = self._spoofed(kind, message, p, rng)
+        if frame is None:
             return []
-        data = bytearray(last.data.ljust(8, b'\0'))
-        if kind == 'rpm_spoof':
-            raw = int(round(float(p.get('rpm', 6000.0)) / 0.25))
-            data[0:2] = raw.to_bytes(2, 'little')
-        elif kind == 'speed_spoof':
-            raw = int(round(float(p.get('speed_kmh', 120.0)) / 0.01))
-            for w in range(4):
-                data[2 * w : 2 * w + 2] = raw.to_bytes(2, 'little')
-        elif kind == 'brake_spoof':
-            raw = int(round(float(p.get('pressure_pa', 1.5e7)) / 1000))
-            data[0:2] = raw.to_bytes(2, 'little')
-        elif kind == 'ghost_target':
-            raw = int(round(float(p.get('range_m', 8.0)) / 0.01))
-            data[0:2] = raw.to_bytes(2, 'little')
-            data[5] |= 0x10  # ObjValid (bit 44)
-        elif kind == 'secoc_forgery':
-            data[0:2] = int(round(float(p.get('decel_mps2', 9.0)) / 0.001)).to_bytes(2, 'little')
-            data[2] |= 0x01
-            data[5:8] = rng.integers(0, 256, 3, dtype=np.uint8).tobytes()  # guessed MAC
-        # secoc_replay: the last authentic PDU, freshness and MAC unchanged.
-        if fid in _COUNTER and kind != 'secoc_replay':
-            _set_counter(data, fid, _counter(last.data, fid) + 1)
-            sealed = _seal(data, fid)
-        else:
-            sealed = bytes(data)
-        # Right after the victim's frame would be due: half a tick into the tick.
-        return [self._frame(fid, sealed[: len(last.data)], tick, t0 + dt // 2)]
+        # Half a tick in: between the victim's own releases, so it competes on the bus.
+        return [self._frame(self.network.spec(message).frame_id, frame, tick, t0 + dt // 2)]
+
+    def _next_counter(self, spec: MessageSpec, last: CanFrame) -> int:
+        if spec.name not in self._counter and spec.counter_signal is not None:
+            seen = self.network.decode(spec.frame_id, last.data).get(spec.counter_signal, 0.0)
+            self._counter[spec.name] = next_counter(int(seen))
+        counter = self._counter.get(spec.name, 0)
+        self._counter[spec.name] = next_counter(counter)
+        return counter
+
+    def _spoofed(self, kind: str, message: str, p: Mapping[str, Any],
+                 rng: np.random.Generator) -> bytes | None:
+        """The victim's last frame with the attacked signals changed, re-encoded."""
+        spec = self.network.spec(message)
+        last = self._last.get(spec.frame_id)
+        if last is None:
+            return None
+        signals = self.network.decode(spec.frame_id, last.data)
+        for param, default, names in _SPOOFS[kind][1]:
+            for name in names:
+                signals[name] = float(p.get(param, default))
+        data = bytearray(self.network.encode(message, signals, self._next_counter(spec, last)))
+        layout = spec.secoc_layout
+        if layout is not None:
+            # No key: keep the last freshness value, guess the MAC.
+            fv_at = layout.authentic_bytes
+            fv_end = fv_at + layout.freshness_bits // 8
+            data[fv_at:fv_end] = last.data[fv_at:fv_end]
+            data[fv_end:layout.pdu_bytes] = rng.integers(
+                0, 256, layout.pdu_bytes - fv_end, dtype=np.uint8).tobytes()
+        return bytes(data)
+
+    def _masquerade(self, spec: AttackSpec, tick: int, dt: int) -> list[CanFrame]:
+        """Every message of the silenced victim on its schedule; the attacked one spoofed."""
+        target = _SPOOFS[spec.type][0]
+        ecu = self.network.spec(target).sender
+        companions = _COMPANIONS.get(spec.type, {})
+        out = []
+        for msg in self.network.specs_sent_by(ecu):
+            last = self._last.get(msg.frame_id)
+            if last is None:
+                continue
+            for release_ns in release_times_ns(msg, tick, dt):
+                signals = self.network.decode(msg.frame_id, last.data)
+                if msg.name == target:
+                    for param, default, names in _SPOOFS[spec.type][1]:
+                        for name in names:
+                            signals[name] = float(spec.params.get(param, default))
+                elif msg.name in companions:
+                    param, default, names = companions[msg.name]
+                    for name in names:
+                        signals[name] = float(spec.params.get(param, default))
+                data = self.network.encode(msg.name, signals, self._next_counter(msg, last))
+                out.append(self._frame(msg.frame_id, data, tick, release_ns))
+        return out
+
+    def _secoc_replay(self, spec: AttackSpec, tick: int, t0: int, dt: int) -> list[CanFrame]:
+        """A captured authentic AEB PDU, unchanged (freshness and MAC of its own tick)."""
+        frame_id = self.network.spec('AEB_COMMAND').frame_id
+        hist = self._history.get(frame_id, [])
+        delay = int(spec.params.get('delay_ticks', 0))
+        if not hist:
+            return []
+        old = hist[max(0, len(hist) - 1 - delay)]
+        return [self._frame(frame_id, old.data, tick, t0 + dt // 2)]

@@ -17,3 +17,7 @@ class ProfileError(IdsError):
 
 class ModelFileError(IdsError):
     """A model file that is missing, corrupt or of another format version."""
+
+
+class RunFileError(IdsError):
+    """A simulated run folder (rosbag2 + manifest.json) that is missing or unreadable."""

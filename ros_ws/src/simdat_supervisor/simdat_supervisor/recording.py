@@ -1,7 +1,9 @@
-"""The run recorder: every committed tick into the rosbag2 folder, plus stream hashes.
+"""The run recorder: every committed tick into the rosbag2 folder and the Parquet tables.
 
 Order inside a tick is fixed: world, client states (sorted names), CAN frames (bus order),
-then /clock = (k + 1) * period. ``log_time`` and ``publish_time`` are simulated time.
+then /clock = (k + 1) * period. ``log_time`` and ``publish_time`` are simulated time. /clock is
+the last message of a tick, so a tick is complete in a (recovered) bag iff its /clock is there.
+Both products stream: memory holds one MCAP chunk and one row group per table.
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ from typing import Any, Mapping
 from simdat_supervisor.cdr_codec import MessageCatalog
 from simdat_supervisor.clients import ClientSpec
 from simdat_supervisor.forensic_bus import BusWindow
-from simdat_supervisor.rosbag2_writer import Rosbag2Writer, TopicQos
+from simdat_supervisor.parquet_writer import PARQUET_OPTIONS, ROW_GROUP_ROWS
+from simdat_supervisor.rosbag2_writer import Rosbag2Writer, TopicQos, recording_options
+from simdat_supervisor.run_tables import RunTables
 from simdat_vehicle.step import StepResult
 from simdat_vehicle.world import WorldState
 
@@ -39,19 +43,29 @@ class StreamHasher:
         return self._hash.hexdigest()
 
 
+def topic_plan(clients: tuple[ClientSpec, ...]) -> list[tuple[str, str, TopicQos]]:
+    """(topic, type, QoS) of every recorded topic, in registration order."""
+    return ([(CLOCK_TOPIC, 'rosgraph_msgs/msg/Clock', CLOCK_QOS),
+             (WORLD_TOPIC, 'simdat_msgs/msg/WorldState', TopicQos())]
+            + [(spec.state_topic, spec.state_type, TopicQos()) for spec in clients]
+            + [(FRAMES_TOPIC, 'simdat_msgs/msg/CanFrame', TopicQos(depth=1000))])
+
+
 class RunRecorder:
     def __init__(self, run_dir: Path, clients: tuple[ClientSpec, ...],
-                 catalog: MessageCatalog | None = None) -> None:
+                 catalog: MessageCatalog | None = None, *,
+                 run_info: Mapping[str, str] | None = None, tables: bool = True) -> None:
         self.catalog = catalog or MessageCatalog()
         self.bag = Rosbag2Writer(run_dir / BAG_FOLDER)
+        if run_info:  # scenario, seed, ...: lets `simdat recover` rebuild the manifest
+            self.bag.add_run_info(dict(run_info))
+        self.tables = RunTables(run_dir, [spec.name for spec in clients]) if tables else None
+        self._tables_closed = False
         self._clients = clients
         self._hashers: dict[str, StreamHasher] = {}
         self.ticks = 0
-        self._add(CLOCK_TOPIC, 'rosgraph_msgs/msg/Clock', CLOCK_QOS)
-        self._add(WORLD_TOPIC, 'simdat_msgs/msg/WorldState')
-        for spec in clients:
-            self._add(spec.state_topic, spec.state_type)
-        self._add(FRAMES_TOPIC, 'simdat_msgs/msg/CanFrame', TopicQos(depth=1000))
+        for topic, type_name, qos in topic_plan(clients):
+            self._add(topic, type_name, qos)
 
     def _add(self, topic: str, type_name: str, qos: TopicQos = TopicQos()) -> None:
         self.bag.add_topic(topic, type_name, self.catalog.msgdef(type_name),
@@ -78,10 +92,30 @@ class RunRecorder:
         clock_ns = stamp_ns + tick_period_ns
         self._write(CLOCK_TOPIC, clock_ns, catalog.serialize_clock(clock_ns))
         self.bag.flush()
+        if self.tables is not None:
+            self.tables.add_tick(world.tick, stamp_ns, world,
+                                 {spec.name: results[spec.name].state for spec in self._clients},
+                                 window.frames)
         self.ticks = world.tick + 1
 
     def stream_hashes(self) -> dict[str, str]:
         return {topic: hasher.hexdigest() for topic, hasher in sorted(self._hashers.items())}
 
+    def manifest_fields(self) -> dict[str, Any]:
+        """What the recorder adds to the manifest: counts and the byte-shaping options."""
+        return {
+            'message_counts': self.bag.topic_counts,
+            'table_rows': self.tables.row_counts() if self.tables is not None else {},
+            'recording': {'rosbag2': recording_options(),
+                          'parquet': {**{k: str(v) for k, v in PARQUET_OPTIONS.items()},
+                                      'row_group_rows': str(ROW_GROUP_ROWS)}},
+        }
+
     def close(self) -> None:
-        self.bag.close()
+        """Finalise the bag and every table; idempotent, the bag first (the primary record)."""
+        try:
+            self.bag.close()
+        finally:
+            if self.tables is not None and not self._tables_closed:
+                self._tables_closed = True
+                self.tables.close()

@@ -1,9 +1,19 @@
 """A streaming rosbag2 writer: ``metadata.yaml`` plus one MCAP file (profile ``ros2``).
 
-Bytes depend only on what is written: the library string is fixed, chunks are compressed with
-zstd (pinned version, recorded in the manifest) and no wall-clock time is stored. Chunks go to
-disk as they fill and the file is flushed after every tick, so after a SIGKILL every message up
-to the last completed chunk is recoverable from the MCAP data section.
+Bytes depend only on what is written: every mcap ``Writer`` option is passed explicitly (a
+library default that changes between versions cannot change the file), the library string is
+fixed, ``metadata.yaml`` is dumped with explicit PyYAML options, and no wall-clock time, host
+or path is stored. Chunks are zstd-compressed (``zstandard.compress`` at its level 3 - the mcap
+writer offers no level - with ``zstandard`` and ``mcap`` versions recorded in the manifest):
+about 3x smaller than uncompressed at a fraction of the tick time, and zstd is what rosbag2 and
+Foxglove read natively. LZ4 would be faster but is not installed; uncompressed triples the size.
+
+Crash safety: a chunk is compressed and written when its uncompressed size exceeds
+``CHUNK_SIZE_BYTES``; the file is flushed after every tick. After a SIGKILL the data section
+holds every message of every completed chunk, so ``recovery.py`` restores every tick whose
+/clock message (the last of a tick) is in a completed chunk: at most the last 256 KiB of
+uncompressed messages (about 100 ticks = 2 s simulated of the default drive) are lost. Smaller
+chunks tighten the bound but cost compression ratio and index size.
 """
 
 from __future__ import annotations
@@ -13,7 +23,7 @@ from pathlib import Path
 from typing import BinaryIO
 
 import yaml
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 
 from simdat_supervisor.errors import RecordingError
 
@@ -21,7 +31,23 @@ ROSBAG2_VERSION = 9
 MCAP_LIBRARY = 'simdat-av rosbag2 writer 1'
 CHUNK_SIZE_BYTES = 256 * 1024
 CHUNK_COMPRESSION = 'zstd'
+RUN_INFO_RECORD = 'simdat_run'
 _DURATION_MAX = {'sec': 9223372036, 'nsec': 854775807}
+
+
+def dump_yaml(document: object) -> str:
+    """YAML text with every formatting option pinned (PyYAML version in the manifest)."""
+    return yaml.dump(document, Dumper=yaml.SafeDumper, sort_keys=False,
+                     default_flow_style=False, allow_unicode=False, width=100, indent=2,
+                     line_break='\n', explicit_start=False, explicit_end=False)
+
+
+def pinned_mcap_writer(stream: BinaryIO) -> Writer:
+    """An mcap Writer with every option explicit (the byte-shaping ones recorded in metadata)."""
+    return Writer(stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD,
+                  index_types=IndexType.ALL, repeat_channels=True, repeat_schemas=True,
+                  use_chunking=True, use_statistics=True, use_summary_offsets=True,
+                  enable_crcs=True, enable_data_crcs=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,6 +57,14 @@ class TopicQos:
     reliability: str = 'reliable'
     durability: str = 'volatile'
     depth: int = 100
+
+    @classmethod
+    def from_rosbag2(cls, text: str) -> TopicQos:
+        """The QoS of a channel's ``offered_qos_profiles`` YAML (what ``add_topic`` stored)."""
+        profiles = yaml.safe_load(text) or [{}]
+        profile = profiles[0]
+        return cls(str(profile.get('reliability', 'reliable')),
+                   str(profile.get('durability', 'volatile')), int(profile.get('depth', 100)))
 
     def as_rosbag2(self) -> dict[str, object]:
         return {
@@ -64,6 +98,12 @@ class _Span:
     topics: dict[str, _Topic] = field(default_factory=dict)
 
 
+def recording_options() -> dict[str, str]:
+    """The writer choices that shape the bytes, for metadata.yaml and the manifest."""
+    return {'chunk_compression': CHUNK_COMPRESSION, 'chunk_compression_level': '3',
+            'chunk_size_bytes': str(CHUNK_SIZE_BYTES), 'mcap_library': MCAP_LIBRARY}
+
+
 class Rosbag2Writer:
     """Write a rosbag2 folder incrementally; ``close`` writes the summary and metadata."""
 
@@ -75,8 +115,7 @@ class Rosbag2Writer:
             self._stream: BinaryIO = open(folder / self.mcap_name, 'wb')  # noqa: SIM115
         except OSError as err:
             raise RecordingError(f'{folder}: cannot create the recording: {err}') from err
-        self._writer = Writer(self._stream, chunk_size=CHUNK_SIZE_BYTES,
-                              compression=CompressionType.ZSTD)
+        self._writer = pinned_mcap_writer(self._stream)
         self._writer.start(profile='ros2', library=MCAP_LIBRARY)
         self._schemas: dict[str, int] = {}
         self._span = _Span()
@@ -90,11 +129,16 @@ class Rosbag2Writer:
         if schema_id is None:
             schema_id = self._writer.register_schema(type_name, 'ros2msg', msgdef.encode())
             self._schemas[type_name] = schema_id
-        qos_yaml = yaml.safe_dump([qos.as_rosbag2()], sort_keys=False)
+        qos_yaml = dump_yaml([qos.as_rosbag2()])
         channel_id = self._writer.register_channel(
             name, 'cdr', schema_id,
             {'offered_qos_profiles': qos_yaml, 'topic_type_hash': type_hash})
         self._span.topics[name] = _Topic(name, type_name, type_hash, qos, channel_id)
+
+    def add_run_info(self, info: dict[str, str]) -> None:
+        """A Metadata record written at once (outside chunks), so it survives a SIGKILL."""
+        self._writer.add_metadata(RUN_INFO_RECORD, dict(sorted(info.items())))
+        self._stream.flush()
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         entry = self._span.topics[topic]
@@ -117,8 +161,8 @@ class Rosbag2Writer:
         self._closed = True
         self._writer.finish()
         self._stream.close()
-        (self.folder / 'metadata.yaml').write_text(yaml.safe_dump(self._metadata(),
-                                                                  sort_keys=False))
+        (self.folder / 'metadata.yaml').write_text(dump_yaml(self._metadata()),
+                                                   encoding='utf-8')
 
     def _metadata(self) -> dict[str, object]:
         span = self._span
@@ -150,8 +194,7 @@ class Rosbag2Writer:
                 'duration': {'nanoseconds': duration},
                 'message_count': span.count,
             }],
-            'custom_data': {'chunk_compression': CHUNK_COMPRESSION,
-                            'chunk_size_bytes': str(CHUNK_SIZE_BYTES)},
+            'custom_data': recording_options(),
             'ros_distro': 'jazzy',
         }}
 

@@ -1,0 +1,90 @@
+"""A streaming Parquet table: rows buffered per column, written in fixed-size row groups.
+
+Memory is bounded by one row group per table. Bytes depend only on the rows: every writer
+option that shapes the file is pinned here (Snappy, no dictionary except for string columns,
+statistics on, format 2.6, data page v1, no page index); pyarrow writes its own version as
+``created_by`` (recorded in the manifest), never a time, host or path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from simdat_supervisor.errors import RecordingError
+
+ROW_GROUP_ROWS = 16_384
+PARQUET_OPTIONS: dict[str, Any] = {
+    'compression': 'snappy', 'version': '2.6', 'data_page_version': '1.0',
+    'write_statistics': True, 'write_page_index': False, 'store_schema': True,
+    'data_page_size': 1 << 20, 'write_batch_size': 1024, 'use_byte_stream_split': False,
+    'use_compliant_nested_type': True,
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Column:
+    name: str
+    type: pa.DataType
+    unit: str            # SI unit, '1' for counts and flags, '' for identifiers and text
+    description: str
+
+    def field(self) -> pa.Field:
+        return pa.field(self.name, self.type, nullable=False,
+                        metadata={'unit': self.unit, 'description': self.description})
+
+
+@dataclass(frozen=True, slots=True)
+class TableSpec:
+    name: str
+    kind: str            # 'ground_truth' or 'perceived' / 'observed': never mixed in a table
+    description: str
+    columns: tuple[Column, ...]
+
+    def schema(self) -> pa.Schema:
+        units = ','.join(f'{c.name}={c.unit}' for c in self.columns)
+        return pa.schema([c.field() for c in self.columns],
+                         metadata={'simdat.table': self.name, 'simdat.kind': self.kind,
+                                   'simdat.description': self.description,
+                                   'simdat.units': units})
+
+
+class ParquetTable:
+    """Append rows (tuples in column order); ``close`` writes the last row group and footer."""
+
+    def __init__(self, path: Path, spec: TableSpec, row_group_rows: int = ROW_GROUP_ROWS) -> None:
+        self.path = path
+        self.spec = spec
+        self.rows = 0
+        self._schema = spec.schema()
+        self._row_group_rows = row_group_rows
+        self._pending: list[tuple[Any, ...]] = []
+        strings = [c.name for c in spec.columns if c.type == pa.string()]
+        try:
+            self._writer = pq.ParquetWriter(path, self._schema, use_dictionary=strings,
+                                            **PARQUET_OPTIONS)
+        except (OSError, pa.ArrowException) as err:
+            raise RecordingError(f'{path}: cannot create the table: {err}') from err
+
+    def append(self, row: tuple[Any, ...]) -> None:
+        self._pending.append(row)
+        if len(self._pending) >= self._row_group_rows:
+            self._write_row_group()
+
+    def _write_row_group(self) -> None:
+        if not self._pending:
+            return
+        columns = list(zip(*self._pending))
+        arrays = [pa.array(values, type=c.type) for values, c in zip(columns, self.spec.columns)]
+        self._writer.write_table(pa.Table.from_arrays(arrays, schema=self._schema),
+                                 row_group_size=len(self._pending))
+        self.rows += len(self._pending)
+        self._pending = []
+
+    def close(self) -> None:
+        self._write_row_group()
+        self._writer.close()

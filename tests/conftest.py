@@ -1,0 +1,40 @@
+"""Fixtures for the cross-package graph tests: isolated ROS domains, no leftovers."""
+
+from __future__ import annotations
+
+import itertools
+import os
+from pathlib import Path
+from typing import Iterator
+
+import psutil  # type: ignore[import-untyped]
+import pytest
+
+_domains = itertools.count(0)
+
+
+@pytest.fixture
+def domain_id() -> int:
+    """A ROS_DOMAIN_ID no other test of this session (nor a default user graph) uses."""
+    return 150 + (os.getpid() % 40 + next(_domains)) % 80
+
+
+def _shm_segments() -> set[str]:
+    shm = Path('/dev/shm')
+    return {p.name for p in shm.iterdir()} if shm.is_dir() else set()
+
+
+@pytest.fixture
+def no_leftovers() -> Iterator[None]:
+    """Fail the test if it leaves a child process or a shared-memory segment behind."""
+    before = _shm_segments()
+    me = psutil.Process()
+    yield
+    children = [p for p in me.children(recursive=True) if p.is_running()
+                and p.status() != psutil.STATUS_ZOMBIE]
+    assert not children, f'processes left behind: {[p.cmdline()[:2] for p in children]}'
+    # /dev/shm is machine-wide: other DDS programs (a user's graph) may add segments, so the
+    # segment check is strict only where nothing else runs (CI sets SIMDAT_STRICT_SHM=1).
+    if os.environ.get('SIMDAT_STRICT_SHM') == '1':
+        new = sorted(_shm_segments() - before)
+        assert not new, f'shared-memory segments left behind: {new}'
