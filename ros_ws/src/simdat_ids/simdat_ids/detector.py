@@ -12,12 +12,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from simdat_ids.alerts import Alert, AlertColumns, to_alerts
+from simdat_ids.alerts import SEVERITY_HIGH, Alert, AlertColumns, to_alerts
 from simdat_ids.frames import FrameBatch, last_index_per_key
 from simdat_ids.model import Model
 from simdat_ids.profile import Profile
 from simdat_ids.rules import burst, kinematic, periodicity, range_rule
 from simdat_ids.rules.features import Features
+from simdat_ids.rules.secoc_rule import SecOcChecker, SecOcContext
 from simdat_vehicle.can_frame import CanFrame
 
 # Context kept by the streaming detector, in burst windows: a frame of the window needs its
@@ -26,19 +27,32 @@ CONTEXT_WINDOWS = 3
 
 
 class Detector:
-    def __init__(self, profile: Profile, model: Model) -> None:
+    """Offline detection; ``secoc`` (seed, key, tick period) enables the SecOC rule."""
+
+    def __init__(self, profile: Profile, model: Model, secoc: SecOcContext | None = None
+                 ) -> None:
         self.profile = profile
         self.model = model
+        self.secoc = secoc
 
-    def detect_columns(self, batch: FrameBatch) -> list[AlertColumns]:
+    def secoc_checker(self) -> SecOcChecker | None:
+        if self.secoc is None or not self.profile.secoc_messages:
+            return None
+        return SecOcChecker(self.profile.secoc_messages, self.model.secoc, self.secoc)
+
+    def detect_columns(self, batch: FrameBatch, with_secoc: bool = True) -> list[AlertColumns]:
         """Alerts of every rule as arrays (the fast path used by evaluation)."""
         feat = Features.of(batch)
-        return [
+        columns = [
             periodicity.check(feat, self.model.periodicity),
             range_rule.check(feat, self.model.range, self.profile),
             burst.check(feat, self.model.burst),
             kinematic.check(feat, self.model.kinematic, self.profile),
         ]
+        checker = self.secoc_checker() if with_secoc else None
+        if checker is not None:
+            columns.append(checker.check(batch))
+        return columns
 
     def detect(self, batch: FrameBatch) -> list[Alert]:
         """Alerts sorted by (frame index, rule, detail); frame_index indexes ``batch``."""
@@ -56,18 +70,22 @@ class StreamingDetector:
             round(CONTEXT_WINDOWS * detector.model.burst.window_s * 1e9)
         )
         self.tick = -1
+        self.last_batch = FrameBatch.empty()
+        # The SecOC verifier is sequential: it sees every frame exactly once, never context.
+        self._secoc = detector.secoc_checker()
 
     def feed(self, frames: Sequence[CanFrame], tick: int) -> list[Alert]:
         """Frames the bus delivered during ``tick``, in bus order; returns their alerts."""
         self.tick = tick
-        return self.feed_batch(FrameBatch.from_frames(frames))
+        self.last_batch = FrameBatch.from_frames(frames)
+        return self.feed_batch(self.last_batch)
 
     def feed_batch(self, batch: FrameBatch) -> list[Alert]:
         if len(batch) == 0:
             return []
         n_ctx = len(self._context)
         ext = FrameBatch.concat([self._context, batch])
-        columns = self.detector.detect_columns(ext)
+        columns = self.detector.detect_columns(ext, with_secoc=False)
         new_cols = []
         for col in columns:
             keep = col.frame_index >= n_ctx
@@ -77,6 +95,8 @@ class StreamingDetector:
                     col.threshold[keep], col.severity[keep], col.detail_code[keep], col.details,
                 )
             )
+        if self._secoc is not None:
+            new_cols.append(self._secoc.check(batch))
         alerts = to_alerts(new_cols, batch.time_ns, batch.arbitration_id, self._next_index)
         self._next_index += len(batch)
         end_ns = int(np.max(ext.time_ns))
@@ -84,3 +104,43 @@ class StreamingDetector:
         keep = np.union1d(last_index_per_key(ext.key), recent)
         self._context = ext.take(keep)
         return alerts
+
+
+class SilenceMonitor:
+    """Periodic ids that stopped (suspension, bus-off): one alert per outage per id.
+
+    An id seen in this stream is missing at ``now`` when its silence exceeds the learned
+    period + late tolerance + one tick (``now`` is only known at tick boundaries).
+    """
+
+    DETAIL = 'frames missing [s]'
+
+    def __init__(self, model: Model, tick_period_ns: int) -> None:
+        per = model.periodicity
+        self._limit_ns = {
+            int(k): int(round((p + late) * 1e9)) + tick_period_ns
+            for k, p, late, ok in zip(per.keys.tolist(), per.period_s.tolist(),
+                                      per.late_tol_s.tolist(), per.periodic.tolist())
+            if ok
+        }
+        self._last_ns: dict[int, int] = {}
+        self._reported: set[int] = set()
+
+    def observe(self, batch: FrameBatch) -> None:
+        keys = batch.key
+        for i in last_index_per_key(keys).tolist():
+            k = int(keys[i])
+            self._last_ns[k] = int(batch.time_ns[i])
+            self._reported.discard(k)
+
+    def check(self, now_ns: int) -> list[Alert]:
+        out = []
+        for key in sorted(self._last_ns):
+            limit = self._limit_ns.get(key)
+            silence = now_ns - self._last_ns[key]
+            if limit is None or key in self._reported or silence <= limit:
+                continue
+            self._reported.add(key)
+            out.append(Alert(periodicity.RULE_PERIODICITY, key & 0x1FFFFFFF, -1, now_ns,
+                             silence * 1e-9, limit * 1e-9, SEVERITY_HIGH, self.DETAIL))
+        return out

@@ -20,6 +20,7 @@ from simdat_ids.frames import FrameBatch
 from simdat_ids.profile import Profile
 from simdat_ids.rules import burst, kinematic, periodicity, range_rule
 from simdat_ids.rules.features import Features
+from simdat_ids.rules.secoc_rule import SecOcModel
 
 FORMAT = 'simdat-ids-model/1'
 
@@ -41,6 +42,7 @@ class Model:
     range: range_rule.RangeModel
     burst: burst.BurstModel
     kinematic: kinematic.KinematicModel
+    secoc: SecOcModel = SecOcModel()
 
     def to_json_bytes(self) -> bytes:
         doc = {
@@ -54,6 +56,7 @@ class Model:
                 'group_tol': self.kinematic.group_tol,
                 'rate_tol': self.kinematic.rate_tol,
             },
+            'secoc': {'keys': list(self.secoc.keys), 'enforced': list(self.secoc.enforced)},
         }
         text = json.dumps(doc, sort_keys=True, indent=1, allow_nan=True)
         return (text + '\n').encode()
@@ -71,6 +74,7 @@ class Model:
             raise ModelFileError(f'{where}: key "format" must be {FORMAT!r}')
         try:
             kin = doc['kinematic']
+            sec = doc.get('secoc') or {}
             return Model(
                 provenance=Provenance(**doc['provenance']),
                 periodicity=_unarrays(periodicity.PeriodicityModel, doc['periodicity']),
@@ -79,6 +83,8 @@ class Model:
                 kinematic=kinematic.KinematicModel(
                     kin['engine_tol_radps'], dict(kin['group_tol']), dict(kin['rate_tol'])
                 ),
+                secoc=SecOcModel(tuple(int(k) for k in sec.get('keys', ())),
+                                 tuple(bool(e) for e in sec.get('enforced', ()))),
             )
         except (KeyError, TypeError, ValueError) as err:
             raise ModelFileError(f'{where}: missing or invalid key: {err}') from err
@@ -92,8 +98,21 @@ class Model:
         return Model.from_json_bytes(raw, str(path))
 
 
+# A secured message is enforced when this share of its benign training PDUs verified.
+SECOC_ENFORCE_FRACTION = 0.99
+
+
+def secoc_model(counts: dict[int, tuple[int, int]]) -> SecOcModel:
+    """From (frames, authentic) per secured key, summed over the training runs."""
+    keys = tuple(sorted(counts))
+    return SecOcModel(keys, tuple(
+        counts[k][0] > 0 and counts[k][1] >= SECOC_ENFORCE_FRACTION * counts[k][0]
+        for k in keys))
+
+
 def calibrate(
-    batch: FrameBatch, profile: Profile, source: str = '', sha256: str = ''
+    batch: FrameBatch, profile: Profile, source: str = '', sha256: str = '',
+    secoc_counts: dict[int, tuple[int, int]] | None = None,
 ) -> Model:
     """Learn every rule's parameters from benign frames."""
     feat = Features.of(batch)
@@ -105,6 +124,7 @@ def calibrate(
         range=range_rule.calibrate(feat, profile),
         burst=burst.calibrate(feat, profile),
         kinematic=kinematic.calibrate(feat, profile),
+        secoc=secoc_model(secoc_counts or {}),
     )
 
 

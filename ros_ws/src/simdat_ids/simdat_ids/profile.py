@@ -7,11 +7,12 @@ any vehicle. Keys (all optional except ``name``)::
     dbc: {package: simdat_vehicle, path: dbc/simdat_vehicle.dbc}   # or a path from the YAML
     signals: [EngineSpeed, {name: X, id: 0x6E0, start_bit: 7, length: 16, ...}]
     auto_byte_fields: true        # also learn every byte/nibble of every id (no DBC)
-    periodicity: {min_frames: 20, aperiodic_jitter_fraction: 0.5}
+    periodicity: {min_frames: 20, aperiodic_jitter_fraction: 0.5, min_tolerance_s: 0.0}
     range: {margin_fraction: 0.1}
     burst: {window_s: 0.1, count_margin: 2}
     calibration: {quantile: 0.99, scale: 1.0}
     kinematic: {engine: {...}, consistency_groups: [...], rate_limits: [...]}
+    secoc: {messages: [AEB_COMMAND], window_ticks: 3}   # SecOC layouts from the DBC
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import yaml
 
 from simdat_ids.errors import ProfileError
 from simdat_ids.frames import EXTENDED_KEY_BIT
+from simdat_ids.rules.secoc_rule import SecuredMessage
 from simdat_ids.signals import SignalSpec
 
 
@@ -67,6 +69,7 @@ class Profile:
     auto_byte_fields: bool = False
     min_frames: int = 20
     aperiodic_jitter_fraction: float = 0.5
+    min_tolerance_s: float = 0.0  # floor of the early/late tolerances [s]
     margin_fraction: float = 0.1
     learn_byte_states: bool = True
     window_s: float = 0.1
@@ -76,6 +79,8 @@ class Profile:
     engine: EngineCoupling | None = None
     consistency_groups: tuple[ConsistencyGroup, ...] = ()
     rate_limits: tuple[RateLimit, ...] = ()
+    secoc_messages: tuple[SecuredMessage, ...] = ()
+    secoc_window_ticks: int = 3
     source: str = field(default='', compare=False)
 
 
@@ -96,8 +101,9 @@ def parse_profile(doc: dict[str, Any], path: Path) -> Profile:
     where = str(path)
     name = _get(doc, 'name', str, where)
     dbc_signals: dict[str, SignalSpec] = {}
-    if 'dbc' in doc:
-        dbc_signals = _load_dbc(_dbc_path(doc['dbc'], path, where), where)
+    dbc_path = _dbc_path(doc['dbc'], path, where) if 'dbc' in doc else None
+    if dbc_path is not None:
+        dbc_signals = _load_dbc(dbc_path, where)
     signals: dict[str, SignalSpec] = {}
     for k, item in enumerate(doc.get('signals') or []):
         key = f'{where}: signals[{k}]'
@@ -129,12 +135,20 @@ def parse_profile(doc: dict[str, Any], path: Path) -> Profile:
         _require_signal(sig, signals, key)
         rate = item.get('max_rate_per_s')
         limits.append(RateLimit(sig, None if rate is None else float(rate)))
+    secoc_doc = doc.get('secoc') or {}
+    if not isinstance(secoc_doc, dict):
+        raise ProfileError(f'{where}: secoc must be a mapping')
+    secured = _secoc(secoc_doc, dbc_path, f'{where}: secoc')
+    window = secoc_doc.get('window_ticks', 3)
+    if isinstance(window, bool) or not isinstance(window, int) or window < 0:
+        raise ProfileError(f'{where}: secoc.window_ticks must be an integer >= 0')
     profile = Profile(
         name=name,
         signals=signals,
         auto_byte_fields=bool(doc.get('auto_byte_fields', False)),
         min_frames=int(per.get('min_frames', 20)),
         aperiodic_jitter_fraction=float(per.get('aperiodic_jitter_fraction', 0.5)),
+        min_tolerance_s=float(per.get('min_tolerance_s', 0.0)),
         margin_fraction=float(rng.get('margin_fraction', 0.1)),
         learn_byte_states=bool(rng.get('learn_byte_states', True)),
         window_s=float(burst.get('window_s', 0.1)),
@@ -144,6 +158,8 @@ def parse_profile(doc: dict[str, Any], path: Path) -> Profile:
         engine=engine,
         consistency_groups=groups,
         rate_limits=tuple(limits),
+        secoc_messages=secured,
+        secoc_window_ticks=window,
         source=path.name,
     )
     if not 0.0 < profile.quantile <= 1.0:
@@ -205,6 +221,34 @@ def _load_dbc(dbc: Path, where: str) -> dict[str, SignalSpec]:
                 unit=sig.unit or '',
             )
     return out
+
+
+def _secoc(doc: dict[str, Any], dbc: Path | None, where: str) -> tuple[SecuredMessage, ...]:
+    names = doc.get('messages') or []
+    if not names:
+        return ()
+    if dbc is None:
+        raise ProfileError(f'{where}: messages need a dbc (the SecOC layouts come from it)')
+    from simdat_vehicle.can_database import VehicleNetwork
+    from simdat_vehicle.errors import VehicleError
+
+    try:
+        network = VehicleNetwork.load(dbc)
+    except VehicleError as err:
+        raise ProfileError(f'{where}: {err}') from err
+    out = []
+    for k, name in enumerate(names):
+        try:
+            spec = network.spec(str(name))
+        except VehicleError as err:
+            raise ProfileError(f'{where}.messages[{k}]: {err}') from err
+        if spec.secoc_layout is None:
+            raise ProfileError(f'{where}.messages[{k}]: {name} has no SecOC attributes in the '
+                               'DBC')
+        message = network.database.get_message_by_name(str(name))
+        key = spec.frame_id | (EXTENDED_KEY_BIT if message.is_extended_frame else 0)
+        out.append(SecuredMessage(spec.name, key, spec.secoc_layout))
+    return tuple(out)
 
 
 def _layout(item: dict[str, Any], where: str) -> SignalSpec:

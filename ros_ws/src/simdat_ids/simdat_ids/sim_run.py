@@ -3,6 +3,8 @@ attacker states (rosbag2/recording_0.mcap + manifest.json, as written by ``simda
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from simdat_ids.attacker_client import AttackState
 from simdat_ids.errors import RunFileError
 from simdat_ids.frames import FrameBatch
 from simdat_ids.ids_state import IdsAlert
-from simdat_ids.attacker_client import AttackState
 
 FRAMES_TOPIC = '/simdat/can/frames'
 IDS_TOPIC = '/simdat/ids/state'
@@ -97,15 +99,11 @@ def read_run(path: str | Path) -> SimRun:
     frame_ticks: list[int] = []
     ids_states: list[tuple[int, int, tuple[IdsAlert, ...]]] = []
     attack_states: list[AttackState] = []
-    import hashlib
-
     digest = hashlib.sha256()
     for mcap_path in mcaps:
         raw = mcap_path.read_bytes()
         digest.update(raw)
         try:
-            import io
-
             reader = make_reader(io.BytesIO(raw))
             for schema, channel, message in reader.iter_messages(topics=list(_TOPICS)):
                 msg = catalog.deserialize(message.data, schema.name)

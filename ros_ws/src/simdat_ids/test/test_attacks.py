@@ -4,6 +4,7 @@ import numpy as np
 
 from simdat_ids.attacks import Attacker, parse_attacks
 from simdat_ids.e2e_crc import crc8_sae_j1850, e2e_crc
+from simdat_vehicle.can_database import VehicleNetwork
 from simdat_vehicle.can_frame import CanFrame
 
 
@@ -16,20 +17,39 @@ def test_crc_check_value() -> None:
 
 
 def test_rpm_spoof_is_protocol_correct() -> None:
+    net = VehicleNetwork.load()
     attacker = Attacker(parse_attacks([{'type': 'rpm_spoof', 'start_tick': 1,
-                                        'duration_ticks': 2, 'rpm': 6000}]))
-    genuine = bytearray(8)
-    genuine[5] = 7
-    genuine[7] = e2e_crc(0x100, bytes(genuine[:7]))
-    rx = [CanFrame(0x100, bytes(genuine), sender='POWERTRAIN', bus_time_ns=1)]
+                                        'duration_ticks': 2, 'rpm': 6000,
+                                        'masquerade': False}]), net)
+    genuine = net.encode('ENGINE_DATA', {'EngineSpeed': 2000.0}, 7)
+    rx = [CanFrame(0x100, genuine, sender='powertrain', bus_time_ns=1)]
     assert attacker.step(0, 20_000_000, rx, rng(0)).frames == ()
     out = attacker.step(1, 20_000_000, rx, rng(0))
     (frame,) = out.frames
     assert frame.sender == 'attacker' and 20_000_000 <= frame.queued_time_ns < 40_000_000
-    assert int.from_bytes(frame.data[0:2], 'little') * 0.25 == 6000
-    assert frame.data[5] & 0xF == 8  # alive counter continues
-    assert frame.data[7] == e2e_crc(0x100, frame.data[:7])
+    assert net.decode(0x100, frame.data)['EngineSpeed'] == 6000
+    assert net.decode(0x100, frame.data)['EngineAliveCounter'] == 8  # counter continues
+    assert net.e2e_valid(0x100, frame.data)
     assert out.labels == (0,)
+
+
+def test_rpm_masquerade_silences_and_keeps_the_schedule() -> None:
+    net = VehicleNetwork.load()
+    attacker = Attacker(parse_attacks([{'type': 'rpm_spoof', 'start_tick': 1,
+                                        'duration_ticks': 2}]), net)
+    rx = [CanFrame(0x100, net.encode('ENGINE_DATA', {'EngineSpeed': 2000.0}, 3),
+                   sender='powertrain', bus_time_ns=1),
+          CanFrame(0x110, net.encode('TRANSMISSION', {'GearActual': 6}, 9),
+                   sender='powertrain', bus_time_ns=2)]
+    attacker.step(0, 20_000_000, rx, rng(0))
+    out = attacker.step(1, 20_000_000, [], rng(0))
+    assert out.suspended_ecu == 'powertrain'
+    assert [(f.arbitration_id, f.queued_time_ns) for f in out.frames] == [
+        (0x100, 20_000_000), (0x110, 21_000_000), (0x100, 30_000_000)]
+    counters = [net.decode(0x100, f.data)['EngineAliveCounter'] for f in out.frames
+                if f.arbitration_id == 0x100]
+    assert counters == [4, 5] and all(net.e2e_valid(f.arbitration_id, f.data)
+                                      for f in out.frames)
 
 
 def test_fuzzing_deterministic_and_suspension() -> None:
@@ -39,4 +59,4 @@ def test_fuzzing_deterministic_and_suspension() -> None:
     b = Attacker(parse_attacks(cfg)).step(0, 20_000_000, [], rng(3))
     c = Attacker(parse_attacks(cfg)).step(0, 20_000_000, [], rng(4))
     assert a == b and a.frames != c.frames
-    assert a.suspended_ecu == 'BRAKE'
+    assert a.suspended_ecu == 'brake'

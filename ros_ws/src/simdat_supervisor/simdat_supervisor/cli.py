@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from simdat_supervisor import cli_run, cli_verify
+from simdat_supervisor import cli_recover, cli_replay, cli_run, cli_verify
 from simdat_supervisor.errors import SimdatError
 from simdat_vehicle.errors import VehicleError
 
@@ -22,6 +22,8 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     cli_run.add_subparser(subparsers)
     cli_verify.add_subparser(subparsers)
+    cli_replay.add_subparser(subparsers)
+    cli_recover.add_subparser(subparsers)
     return parser
 
 

@@ -53,11 +53,13 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     clients = tuple(c.strip() for c in args.clients.split(',') if c.strip())
     out = args.out if args.out is not None else default_run_dir(args.scenario, args.seed,
                                                                   args.mode)
-    return RunConfig(scenario_path=args.scenario, output_dir=out, seed=args.seed,
-                     mode=args.mode, interconnect=args.interconnect,
-                     duration_s=args.duration, clients=clients,
-                     stall_timeout_s=args.stall_timeout,
-                     stall_policy=args.stall_policy).validated()
+    config = RunConfig(scenario_path=args.scenario, output_dir=out, seed=args.seed,
+                       mode=args.mode, interconnect=args.interconnect,
+                       duration_s=args.duration, clients=clients,
+                       stall_timeout_s=args.stall_timeout,
+                       stall_policy=args.stall_policy).validated()
+    load_run_scenario(config)  # a bad scenario fails here, before any process starts
+    return config
 
 
 def run_inprocess(config: RunConfig) -> dict[str, Any]:

@@ -98,6 +98,7 @@ class LockstepGraph:
     supervisor_params: Mapping[str, Any] = field(default_factory=dict)
     _procs: dict[str, _Process] = field(default_factory=dict)
     _summary: dict[str, Any] | None = None
+    _signalled: set[str] = field(default_factory=set)
 
     def __enter__(self) -> LockstepGraph:
         return self
@@ -156,20 +157,40 @@ class LockstepGraph:
         return self._procs[name].popen.pid
 
     def send_signal(self, name: str, sig: int) -> None:
+        self._signalled.add(name)
         self._procs[name].popen.send_signal(sig)
 
     def running(self, name: str) -> bool:
         return name in self._procs and self._procs[name].popen.poll() is None
 
     def wait_supervisor(self, timeout_s: float | None = None) -> GraphResult:
+        """Wait for the supervisor to finish; a client that exits first ends the run.
+
+        Without this a client that fails at start-up (bad parameter) would leave the
+        supervisor waiting for it forever.
+        """
         start = time.monotonic()
         proc = self._procs['supervisor']
-        try:
-            code = proc.popen.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired as err:
-            raise SimdatError(f'supervisor still running after {timeout_s} s') from err
+        while True:
+            try:
+                code = proc.popen.wait(timeout=0.2)
+                break
+            except subprocess.TimeoutExpired:
+                pass
+            for other in self._procs.values():
+                exited = other.popen.poll()
+                if other is not proc and exited is not None and not self._killed(other):
+                    self.stop()
+                    raise SimdatError(f'{other.name} exited with code {exited} before the '
+                                      'run ended (see its log above)')
+            if timeout_s is not None and time.monotonic() - start > timeout_s:
+                raise SimdatError(f'supervisor still running after {timeout_s} s')
         proc.reader.join(timeout=5.0)
         return GraphResult(code, self._summary, time.monotonic() - start)
+
+    def _killed(self, proc: _Process) -> bool:
+        """True if the graph itself signalled this process (a test killing a client)."""
+        return proc.name in self._signalled
 
     def stop(self) -> None:
         """SIGINT every process, then SIGTERM, then SIGKILL whatever is left."""

@@ -1,13 +1,17 @@
 """The run manifest: what was run, with which software, and the SHA-256 of everything written.
 
 Two runs can be compared from their manifests alone. Nothing here depends on the wall clock,
-the host or the file-system order (files are listed sorted by relative path).
+the host or the file-system order (files are listed sorted by relative path). Format 2 added
+the Parquet tables, table row counts and the recording options; a folder of another format is
+refused rather than half-read. Evidence moved aside by ``simdat recover`` (``damaged/``) is
+hashed under ``damaged_artifacts``, not ``artifacts``.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import platform
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -15,11 +19,15 @@ from typing import Any
 from simdat_supervisor.errors import RecordingError
 
 MANIFEST_NAME = 'manifest.json'
-MANIFEST_FORMAT = 1
+MANIFEST_FORMAT = 2
 PROJECT_VERSION = '0.1.0'
-# Distributions whose version can change recorded bytes or simulated values.
-BYTE_SHAPING_DISTRIBUTIONS = ('cantools', 'highway-env', 'mcap', 'numpy', 'pyarrow',
-                              'python-can', 'rosbags', 'zstandard')
+DAMAGED_FOLDER = 'damaged'
+# Distributions whose version can change recorded bytes or simulated values: mcap (records,
+# chunking), zstandard (bundled libzstd: chunk bytes), rosbags (CDR), pyarrow (Parquet, its
+# version is the file's created_by), PyYAML (metadata.yaml), the simulation libraries.
+BYTE_SHAPING_DISTRIBUTIONS = ('cantools', 'gymnasium', 'highway-env', 'mcap',
+                              'mcap-ros2-support', 'numpy', 'pyarrow', 'python-can', 'PyYAML',
+                              'rosbags', 'zstandard')
 
 
 def file_sha256(path: Path) -> str:
@@ -31,7 +39,8 @@ def file_sha256(path: Path) -> str:
 
 
 def dependency_versions() -> dict[str, str]:
-    versions = {'simdat-av': PROJECT_VERSION}
+    # CPython's float repr and hashing of the libraries above are stable, but record it anyway.
+    versions = {'simdat-av': PROJECT_VERSION, 'python': platform.python_version()}
     for name in BYTE_SHAPING_DISTRIBUTIONS:
         try:
             versions[name] = metadata.version(name)
@@ -40,10 +49,16 @@ def dependency_versions() -> dict[str, str]:
     return versions
 
 
-def artifact_hashes(run_dir: Path) -> dict[str, str]:
-    return {path.relative_to(run_dir).as_posix(): file_sha256(path)
-            for path in sorted(run_dir.rglob('*'))
-            if path.is_file() and path.name != MANIFEST_NAME}
+def artifact_hashes(run_dir: Path, *, damaged: bool = False) -> dict[str, str]:
+    """SHA-256 of every file of the run (or of its ``damaged/`` folder), by relative path."""
+    hashes = {}
+    for path in sorted(run_dir.rglob('*')):
+        relative = path.relative_to(run_dir)
+        if not path.is_file() or relative.as_posix() == MANIFEST_NAME:
+            continue
+        if (relative.parts[0] == DAMAGED_FOLDER) == damaged:
+            hashes[relative.as_posix()] = file_sha256(path)
+    return hashes
 
 
 def write_manifest(run_dir: Path, fields: dict[str, Any], streams: dict[str, str]) -> Path:
@@ -54,8 +69,13 @@ def write_manifest(run_dir: Path, fields: dict[str, Any], streams: dict[str, str
         'streams': streams,
         'artifacts': artifact_hashes(run_dir),
     }
+    if isinstance(fields.get('scenario'), str):
+        manifest['scenario_sha256'] = hashlib.sha256(fields['scenario'].encode()).hexdigest()
+    damaged = artifact_hashes(run_dir, damaged=True)
+    if damaged:
+        manifest['damaged_artifacts'] = damaged
     path = run_dir / MANIFEST_NAME
-    path.write_text(json.dumps(manifest, indent=2, sort_keys=True) + '\n')
+    path.write_text(json.dumps(manifest, indent=2, sort_keys=True) + '\n', encoding='utf-8')
     return path
 
 
@@ -68,7 +88,13 @@ def read_manifest(run_dir: Path) -> dict[str, Any]:
             from err
     except (OSError, json.JSONDecodeError) as err:
         raise RecordingError(f'{path}: unreadable manifest: {err}') from err
-    if manifest.get('format') != MANIFEST_FORMAT:
-        raise RecordingError(f'{path}: manifest format {manifest.get("format")!r}, this '
-                             f'version reads {MANIFEST_FORMAT}')
+    if not isinstance(manifest, dict) or manifest.get('format') != MANIFEST_FORMAT:
+        found = manifest.get('format') if isinstance(manifest, dict) else None
+        raise RecordingError(f'{path}: run folder of manifest format {found!r}, this version '
+                             f'reads format {MANIFEST_FORMAT} (record it again or use the '
+                             'matching SimDAT-AV version)')
+    missing = [key for key in ('streams', 'artifacts', 'ticks', 'tick_period_ns')
+               if key not in manifest]
+    if missing:
+        raise RecordingError(f'{path}: manifest lacks {", ".join(missing)}')
     return manifest

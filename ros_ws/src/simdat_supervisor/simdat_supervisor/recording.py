@@ -51,6 +51,19 @@ def topic_plan(clients: tuple[ClientSpec, ...]) -> list[tuple[str, str, TopicQos
             + [(FRAMES_TOPIC, 'simdat_msgs/msg/CanFrame', TopicQos(depth=1000))])
 
 
+def recording_manifest() -> dict[str, dict[str, str]]:
+    """The byte-shaping writer options of both products, for the manifest."""
+    return {'rosbag2': recording_options(),
+            'parquet': {**{k: str(v) for k, v in PARQUET_OPTIONS.items()},
+                        'row_group_rows': str(ROW_GROUP_ROWS)}}
+
+
+def run_info(**fields: Any) -> dict[str, str]:
+    """The ``run_info`` of RunRecorder (an MCAP Metadata record: string values only)."""
+    return {key: ','.join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
+            for key, value in sorted(fields.items())}
+
+
 class RunRecorder:
     def __init__(self, run_dir: Path, clients: tuple[ClientSpec, ...],
                  catalog: MessageCatalog | None = None, *,
@@ -106,9 +119,7 @@ class RunRecorder:
         return {
             'message_counts': self.bag.topic_counts,
             'table_rows': self.tables.row_counts() if self.tables is not None else {},
-            'recording': {'rosbag2': recording_options(),
-                          'parquet': {**{k: str(v) for k, v in PARQUET_OPTIONS.items()},
-                                      'row_group_rows': str(ROW_GROUP_ROWS)}},
+            'recording': recording_manifest(),
         }
 
     def close(self) -> None:

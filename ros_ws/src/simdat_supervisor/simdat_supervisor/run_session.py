@@ -16,7 +16,7 @@ from simdat_supervisor.errors import ConfigError
 from simdat_supervisor.forensic_bus import ForensicBus
 from simdat_supervisor.lockstep import Commit, LockstepEngine, Transport
 from simdat_supervisor.manifest import file_sha256, write_manifest
-from simdat_supervisor.recording import BAG_FOLDER, RunRecorder
+from simdat_supervisor.recording import BAG_FOLDER, RunRecorder, run_info
 from simdat_vehicle.errors import VehicleError
 from simdat_vehicle.scenario import ScenarioConfig, load_scenario
 from simdat_vehicle.scenario_backend import KinematicBackend, ScenarioBackend
@@ -104,7 +104,18 @@ def execute_run(config: RunConfig, transport: Transport,
         raise ConfigError(f'output_dir: {run_dir} exists and is not empty (runs are never '
                           'overwritten)')
     run_dir.mkdir(parents=True, exist_ok=True)
-    recorder = RunRecorder(run_dir, specs)
+    fields = {
+        'scenario_file': config.scenario_path.name,
+        'scenario': config.scenario_path.read_text(),
+        'seed': config.seed,
+        'interconnect': config.interconnect,
+        'clients': [spec.name for spec in specs],
+        'tick_period_ns': tick_period_ns,
+        'ticks_planned': ticks,
+    }
+    # run_info goes into the MCAP at once, so `simdat recover` can rebuild the manifest. The
+    # mode stays out of the bag: lockstep and inprocess recordings must be the same bytes.
+    recorder = RunRecorder(run_dir, specs, run_info=run_info(**fields))
     engine = LockstepEngine(
         seed=config.seed, tick_period_ns=tick_period_ns,
         backend=make_backend(scenario, config.seed), transport=transport,
@@ -115,17 +126,11 @@ def execute_run(config: RunConfig, transport: Transport,
     finally:
         recorder.close()
         manifest_fields = {
-            'scenario_file': config.scenario_path.name,
-            'scenario': config.scenario_path.read_text(),
-            'seed': config.seed,
+            **fields,
             'mode': config.mode,
-            'interconnect': config.interconnect,
-            'clients': [s.name for s in specs],
-            'tick_period_ns': tick_period_ns,
-            'ticks_planned': ticks,
             'ticks': engine.committed_ticks,
             'complete': engine.committed_ticks == ticks,
-            'message_counts': recorder.bag.topic_counts,
+            **recorder.manifest_fields(),   # message_counts, table_rows, recording options
         }
         write_manifest(run_dir, manifest_fields, recorder.stream_hashes())
     return RunOutcome(run_dir, ticks, engine.committed_ticks, tick_period_ns,

@@ -28,7 +28,7 @@ from simdat_supervisor.errors import SimdatError, StallError
 from simdat_supervisor.lockstep import Commit
 from simdat_supervisor.recording import CLOCK_TOPIC, FRAMES_TOPIC, WORLD_TOPIC
 from simdat_supervisor.ros_transport_node import RosTransport
-from simdat_supervisor.run_session import RunConfig, RunOutcome, execute_run
+from simdat_supervisor.run_session import RunConfig, RunOutcome, execute_run, load_run_scenario
 from simdat_vehicle.msg_conversion import message_class, to_msg
 from simdat_vehicle.scenario import DEFAULT_SCENARIO_PATH
 
@@ -121,6 +121,7 @@ def main(args: list[str] | None = None) -> None:
     code = 0
     try:
         config = node.run_config()
+        load_run_scenario(config)  # fail on a bad scenario before waiting for anyone
         node.add_state_publishers(config)
         transport = RosTransport(node, executor, client_specs(config.clients),
                                  config.stall_timeout_s, config.stall_policy)

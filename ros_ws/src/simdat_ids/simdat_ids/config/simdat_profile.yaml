@@ -23,7 +23,9 @@ signals:
   - AEB_AliveCounter
   - ObjRange
   - ObjRangeRate
-periodicity: {min_frames: 20, aperiodic_jitter_fraction: 0.5}
+# The forensic bus has no clock jitter: a frame displaced by one or two frames of arbitration
+# (~0.27 ms each at 500 kbit/s, 8 data bytes) is normal traffic, not a timing anomaly.
+periodicity: {min_frames: 20, aperiodic_jitter_fraction: 0.5, min_tolerance_s: 0.0006}
 range: {margin_fraction: 0.1}
 burst: {window_s: 0.1, count_margin: 2}
 calibration: {quantile: 0.99, scale: 1.0}
@@ -44,3 +46,6 @@ kinematic:
   rate_limits:
     # Hydraulic build-up: ~20 MPa in ~0.15 s at most (placeholder actuation limit).
     - {signal: BrakeLinePressure, max_rate_per_s: 1.5e8}
+secoc:
+  messages: [AEB_COMMAND]   # SecOC layout (authentic bytes, FV and MAC lengths) from the DBC
+  window_ticks: 3           # simdat_vehicle.secoc.DEFAULT_WINDOW_TICKS (the brake ECU's window)

@@ -47,8 +47,9 @@ def calibrate(feat: Features, profile: Profile) -> PeriodicityModel:
         period[c] = p
         periodic[c] = p > 0 and jitter <= profile.aperiodic_jitter_fraction * p
         q, s = profile.quantile, profile.tolerance_scale
-        early[c] = tolerance(np.maximum(p - g, 0.0), q, s, MIN_TOLERANCE_S)
-        late[c] = tolerance(np.maximum(g - p, 0.0), q, s, MIN_TOLERANCE_S)
+        floor = max(MIN_TOLERANCE_S, profile.min_tolerance_s)
+        early[c] = tolerance(np.maximum(p - g, 0.0), q, s, floor)
+        late[c] = tolerance(np.maximum(g - p, 0.0), q, s, floor)
     return PeriodicityModel(keys, period, early, late, periodic)
 
 

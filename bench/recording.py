@@ -1,0 +1,139 @@
+"""Recording throughput, the recorder's share of tick time, and peak RSS vs run length.
+
+1. Share: a real in-process run (kinematic backend, 1 min simulated, all default clients);
+   ``RunRecorder.record_tick`` is timed inside the run.
+2. Throughput and RSS: one child process per length (1, 10, 60 min simulated) drives
+   ``RunRecorder`` directly with the ticks of a real 10 s drive, cycled with renumbered ticks
+   and shifted times (a full 60 min in-process run takes ~9 min of simulation compute that
+   says nothing about the recorder). RSS is sampled every 10 % of the run: it must stay flat.
+Prints figures; asserts nothing (timings belong here, not in tests).
+
+    . tools/env.sh && python bench/recording.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from simdat_supervisor import recording
+from simdat_supervisor.clients import DEFAULT_CLIENTS, client_specs
+from simdat_supervisor.forensic_bus import BusWindow
+from simdat_supervisor.lockstep import InProcessTransport
+from simdat_supervisor.run_session import RunConfig, execute_run
+from simdat_vehicle.scenario import load_scenario
+from simdat_vehicle.step import StepResult
+
+SCENARIO = Path(__file__).with_name('recording_kinematic.yaml')
+TICK_NS = 20_000_000
+TICKS_PER_MIN = 3000
+LENGTHS_MIN = (1, 10, 60)
+
+
+def _run(duration_s: float, out: Path, hook: Any = None) -> None:
+    config = RunConfig(scenario_path=SCENARIO, output_dir=out, mode='inprocess',
+                       duration_s=duration_s)
+    scenario = load_scenario(SCENARIO)
+    transport = InProcessTransport({s.name: s.factory(scenario)
+                                    for s in client_specs(DEFAULT_CLIENTS)})
+    execute_run(config, transport, hook)
+
+
+def share() -> None:
+    spent = [0.0]
+    original = recording.RunRecorder.record_tick
+
+    def timed(self: Any, *args: Any) -> None:
+        start = time.perf_counter()
+        original(self, *args)
+        spent[0] += time.perf_counter() - start
+
+    recording.RunRecorder.record_tick = timed  # type: ignore[method-assign]
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        _run(60.0, Path(folder) / 'run')
+        total = time.perf_counter() - start
+    recording.RunRecorder.record_tick = original  # type: ignore[method-assign]
+    print(f'real 1 min run: {total / TICKS_PER_MIN * 1e3:.2f} ms/tick, recorder '
+          f'{spent[0] / TICKS_PER_MIN * 1e3:.2f} ms/tick = {100 * spent[0] / total:.1f} % '
+          'of tick time (bag + Parquet)')
+
+
+def _capture(folder: Path) -> list[tuple[Any, dict[str, StepResult[Any]], BusWindow]]:
+    captured = []
+    original = recording.RunRecorder.record_tick
+
+    def keep(self: Any, world: Any, results: Any, window: Any, period: int) -> None:
+        captured.append((world, dict(results), window))
+        original(self, world, results, window, period)
+
+    recording.RunRecorder.record_tick = keep  # type: ignore[method-assign]
+    _run(10.0, folder / 'capture')
+    recording.RunRecorder.record_tick = original  # type: ignore[method-assign]
+    return captured
+
+
+def _shift(tick: int, source: tuple[Any, dict[str, StepResult[Any]], BusWindow]
+           ) -> tuple[Any, dict[str, StepResult[Any]], BusWindow]:
+    world, results, window = source
+    offset_ns = (tick - world.tick) * TICK_NS
+    moved = {name: StepResult((), dataclasses.replace(r.state, tick=tick))
+             for name, r in results.items()}
+    frames = tuple(dataclasses.replace(f, tick=f.tick + tick - world.tick,
+                                       queued_time_ns=f.queued_time_ns + offset_ns,
+                                       bus_time_ns=f.bus_time_ns + offset_ns)
+                   for f in window.frames)
+    return (dataclasses.replace(world, tick=tick), moved,
+            dataclasses.replace(window, start_ns=window.start_ns + offset_ns,
+                                end_ns=window.end_ns + offset_ns, frames=frames))
+
+
+def child(minutes: int) -> None:
+    with tempfile.TemporaryDirectory() as name:
+        folder = Path(name)
+        captured = _capture(folder)
+        recorder = recording.RunRecorder(folder / 'run', client_specs(DEFAULT_CLIENTS))
+        ticks = minutes * TICKS_PER_MIN
+        samples, messages = [], 0
+        start = time.perf_counter()
+        for tick in range(ticks):
+            world, results, window = _shift(tick, captured[tick % len(captured)])
+            recorder.record_tick(world, results, window, TICK_NS)
+            messages += 2 + len(results) + len(window.frames)
+            if (tick + 1) % (ticks // 10) == 0:
+                with open('/proc/self/statm') as statm:
+                    samples.append(int(statm.read().split()[1]) * 4096 // 2**20)
+        recorder.close()
+        wall = time.perf_counter() - start
+        size = sum(p.stat().st_size for p in (folder / 'run').rglob('*') if p.is_file())
+    print(json.dumps({'minutes': minutes, 'ticks': ticks, 'wall_s': wall, 'messages': messages,
+                      'bytes': size, 'rss_mib': samples,
+                      'peak_rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                      // 1024}))
+
+
+def main() -> None:
+    share()
+    for minutes in LENGTHS_MIN:
+        out = subprocess.run([sys.executable, __file__, '--child', str(minutes)], check=True,
+                             capture_output=True, text=True).stdout.strip().splitlines()[-1]
+        r = json.loads(out)
+        print(f'{minutes:3d} min simulated ({r["ticks"]} ticks): '
+              f'{r["messages"] / r["wall_s"]:,.0f} msg/s, '
+              f'{r["bytes"] / r["wall_s"] / 1e6:.2f} MB/s written '
+              f'({r["bytes"] / 1e6:.1f} MB), {r["wall_s"] / r["ticks"] * 1e3:.2f} ms/tick, '
+              f'peak RSS {r["peak_rss_mib"]} MiB, RSS at 10..100 %: {r["rss_mib"]}')
+
+
+if __name__ == '__main__':
+    if len(sys.argv) == 3 and sys.argv[1] == '--child':
+        child(int(sys.argv[2]))
+    else:
+        main()

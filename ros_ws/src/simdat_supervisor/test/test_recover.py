@@ -1,0 +1,70 @@
+"""Crash safety: SIGKILL a recording child, recover it, read it back with rosbags."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from rosbags.rosbag2 import Reader
+
+from recording_helpers import record, simdat, write_scenario
+
+KILL_AFTER_BYTES = 300_000   # a few chunks written
+DEADLINE_S = 120.0
+
+
+def _kill_mid_run(scenario: Path, out: Path) -> None:
+    child = subprocess.Popen([sys.executable, '-m', 'simdat_supervisor.cli', 'run',
+                              '--mode', 'inprocess', '--scenario', str(scenario),
+                              '--duration', '600', '--out', str(out)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        bag = out / 'rosbag2' / 'recording_0.mcap'
+        deadline = time.monotonic() + DEADLINE_S
+        while not (bag.exists() and bag.stat().st_size > KILL_AFTER_BYTES):
+            assert child.poll() is None, 'the recording child exited early'
+            assert time.monotonic() < deadline, 'the bag did not grow'
+            time.sleep(0.05)   # polling a file, not waiting for an event we could join
+        os.kill(child.pid, signal.SIGKILL)
+    finally:
+        if child.poll() is None:
+            child.kill()
+        child.wait(timeout=30)
+    assert child.returncode == -signal.SIGKILL
+
+
+def test_sigkill_then_recover_gives_a_readable_prefix(tmp_path: Path) -> None:
+    scenario = write_scenario(tmp_path)
+    run = tmp_path / 'killed'
+    _kill_mid_run(scenario, run)
+    assert not (run / 'manifest.json').exists()
+    assert simdat(['recover', str(run)]) == 0
+    manifest = json.loads((run / 'manifest.json').read_text())
+    ticks = manifest['ticks']
+    assert manifest['complete'] is False and ticks > 100
+    assert 'damaged/rosbag2/recording_0.mcap' in manifest['damaged_artifacts']
+    with Reader(run / 'rosbag2') as reader:
+        counts: dict[str, int] = {}
+        for connection, _, _ in reader.messages():
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+    assert counts == manifest['message_counts'] and counts['/clock'] == ticks
+    # Every recovered file is the file a clean run of the same ticks writes, byte for byte.
+    clean = record(scenario, tmp_path / 'clean', duration_s=ticks * 0.02)
+    assert clean.ticks_committed == ticks
+    clean_manifest = json.loads((tmp_path / 'clean' / 'manifest.json').read_text())
+    assert clean_manifest['streams'] == manifest['streams']
+    assert (tmp_path / 'clean' / 'rosbag2' / 'recording_0.mcap').read_bytes() == \
+        (run / 'rosbag2' / 'recording_0.mcap').read_bytes()
+    assert clean_manifest['artifacts'] == manifest['artifacts']   # Parquet re-derived too
+
+
+def test_recover_twice_is_refused(tmp_path: Path) -> None:
+    scenario = write_scenario(tmp_path)
+    record(scenario, tmp_path / 'run', duration_s=1.0)
+    assert simdat(['recover', str(tmp_path / 'run')]) == 0
+    assert simdat(['recover', str(tmp_path / 'run')]) == 2
