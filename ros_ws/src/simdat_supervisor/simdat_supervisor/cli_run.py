@@ -12,17 +12,21 @@ from simdat_supervisor.clients import CLIENTS, DEFAULT_CLIENTS, client_specs
 from simdat_supervisor.errors import SimdatError, StallError
 from simdat_supervisor.graph_runner import LockstepGraph, default_domain_id
 from simdat_supervisor.lockstep import Commit, InProcessTransport
+from simdat_supervisor.manifest import read_manifest
 from simdat_supervisor.progress import Progress
 from simdat_supervisor.run_session import (MODES, INTERCONNECTS, RunConfig, execute_run,
                                            load_run_scenario, planned_ticks)
-from simdat_vehicle.scenario import DEFAULT_SCENARIO_PATH
+from simdat_ids.demo import DEMO_SCENARIO_PATH
+from simdat_ids.sim_eval import summarize_run
+from simdat_vehicle.scenario import load_scenario
 
 
 def add_subparser(subparsers: Any) -> None:
     parser = subparsers.add_parser('run', help='run a scenario and record it',
                                    description=__doc__)
-    parser.add_argument('--scenario', type=Path, default=DEFAULT_SCENARIO_PATH,
-                        help='scenario YAML (default: the packaged default drive)')
+    parser.add_argument('--scenario', type=Path, default=DEMO_SCENARIO_PATH,
+                        help='scenario YAML (default: the demo, the default highway drive '
+                        'with an RPM masquerade)')
     parser.add_argument('--seed', type=int, default=42, help='run seed (default 42)')
     parser.add_argument('--mode', choices=MODES, default='lockstep')
     parser.add_argument('--interconnect', choices=INTERCONNECTS, default='forensic')
@@ -30,8 +34,10 @@ def add_subparser(subparsers: Any) -> None:
                         help='simulated seconds (default: the scenario\'s)')
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
                         help='run folder (default: runs/<scenario>-seed<seed>-<mode>[-N])')
-    parser.add_argument('--clients', default=','.join(DEFAULT_CLIENTS),
-                        help=f'comma-separated active clients (known: {",".join(CLIENTS)})')
+    parser.add_argument('--clients', default=None,
+                        help=f'comma-separated active clients (known: {",".join(CLIENTS)}; '
+                        f'default: {",".join(DEFAULT_CLIENTS)}, plus attacker when the '
+                        'scenario has attacks)')
     parser.add_argument('--stall-timeout', type=float, default=5.0, metavar='S')
     parser.add_argument('--stall-policy', choices=('wait', 'abort'), default='wait')
     parser.add_argument('--domain-id', type=int, default=None,
@@ -50,7 +56,11 @@ def default_run_dir(scenario: Path, seed: int, mode: str) -> Path:
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
-    clients = tuple(c.strip() for c in args.clients.split(',') if c.strip())
+    if args.clients is None:
+        scenario = load_scenario(args.scenario)
+        clients = DEFAULT_CLIENTS + (('attacker',) if scenario.attacks else ())
+    else:
+        clients = tuple(c.strip() for c in args.clients.split(',') if c.strip())
     out = args.out if args.out is not None else default_run_dir(args.scenario, args.seed,
                                                                   args.mode)
     config = RunConfig(scenario_path=args.scenario, output_dir=out, seed=args.seed,
@@ -114,6 +124,14 @@ def print_summary(config: RunConfig, summary: dict[str, Any]) -> None:
         f'recording:  sha256 {summary["recording_sha256"]}',
     ]
     print('\n'.join(lines))
+    manifest = read_manifest(Path(summary['run_dir']))
+    print('streams:')
+    for topic, digest in manifest['streams'].items():
+        print(f'  {topic:32s} {digest}')
+    if 'ids' in config.clients:
+        print('detection (per frame, IDS in the loop):')
+        for line in summarize_run(Path(summary['run_dir'])).lines():
+            print(f'  {line}')
 
 
 def run(args: argparse.Namespace) -> int:

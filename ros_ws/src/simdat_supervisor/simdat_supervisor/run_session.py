@@ -111,10 +111,10 @@ def execute_run(config: RunConfig, transport: Transport,
         'interconnect': config.interconnect,
         'clients': [spec.name for spec in specs],
         'tick_period_ns': tick_period_ns,
-        'ticks_planned': ticks,
     }
     # run_info goes into the MCAP at once, so `simdat recover` can rebuild the manifest. The
-    # mode stays out of the bag: lockstep and inprocess recordings must be the same bytes.
+    # mode and the planned length stay out of the bag: lockstep and inprocess recordings, and
+    # a recovered prefix and a clean run of the same length, must be the same bytes.
     recorder = RunRecorder(run_dir, specs, run_info=run_info(**fields))
     engine = LockstepEngine(
         seed=config.seed, tick_period_ns=tick_period_ns,
@@ -128,6 +128,7 @@ def execute_run(config: RunConfig, transport: Transport,
         manifest_fields = {
             **fields,
             'mode': config.mode,
+            'ticks_planned': ticks,
             'ticks': engine.committed_ticks,
             'complete': engine.committed_ticks == ticks,
             **recorder.manifest_fields(),   # message_counts, table_rows, recording options
