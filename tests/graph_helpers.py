@@ -16,10 +16,10 @@ from simdat_supervisor.run_session import RunConfig
 GRAPH_TIMEOUT_S = 240.0
 SCENARIOS = Path(__file__).with_name('scenarios')
 SHORT_SCENARIO = SCENARIOS / 'short_kinematic.yaml'
-# Fast DDS without its shared-memory transport: a killed process then leaves no segment in
-# /dev/shm, and graphs of concurrent tests stay apart by domain id alone.
-ISOLATED_ENV = {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4',
-                'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+# Discovery on loopback only; graphs of concurrent tests stay apart by domain id. (Under
+# LOCALHOST rmw_fastrtps adds shared memory whatever FASTDDS_BUILTIN_TRANSPORTS says; the
+# runner removes what killed processes leave behind.)
+ISOLATED_ENV = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
 
 
 def config(out: Path, **changes: Any) -> RunConfig:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
+from simdat_supervisor import dds_shm
 from simdat_supervisor.clients import client_specs
 from simdat_supervisor.errors import ConfigError, SimdatError
 from simdat_supervisor.run_session import RunConfig
@@ -99,6 +100,7 @@ class LockstepGraph:
     _procs: dict[str, _Process] = field(default_factory=dict)
     _summary: dict[str, Any] | None = None
     _signalled: set[str] = field(default_factory=set)
+    _shm_before: set[str] | None = None
 
     def __enter__(self) -> LockstepGraph:
         return self
@@ -114,6 +116,8 @@ class LockstepGraph:
         return env
 
     def _spawn(self, name: str, command: list[str]) -> None:
+        if self._shm_before is None:
+            self._shm_before = dds_shm.segments()
         if name in self._procs and self._procs[name].popen.poll() is None:
             raise SimdatError(f'{name} is already running')
         popen = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -208,3 +212,5 @@ class LockstepGraph:
                     pass
         for proc in self._procs.values():
             proc.reader.join(timeout=2.0)
+        if self._shm_before is not None:
+            dds_shm.remove_stale(self._shm_before)
