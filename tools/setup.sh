@@ -41,7 +41,7 @@ if [ ! -f "$venv/.simdat-req-$ros_mode-$req_hash" ]; then
     # The wheels' generated CMake exports point at the manylinux build interpreter.
     pyinc=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
     npinc=$("$venv/bin/python" -c 'import numpy; print(numpy.get_include())')
-    grep -rl '/opt/python/cp311-cp311' "$venv/share" --include='*.cmake' 2>/dev/null \
+    { grep -rl '/opt/python/cp311-cp311' "$venv/share" --include='*.cmake' 2>/dev/null || true; } \
       | xargs -r sed -i \
         -e "s#/opt/python/cp311-cp311/include/python3.11#$pyinc#g" \
         -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$npinc#g"

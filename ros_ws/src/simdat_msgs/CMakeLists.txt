@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CanFrame.msg"
   "msg/IdsAlert.msg"
   "msg/IdsState.msg"
+  "msg/LiveRxFrame.msg"
   "msg/PowertrainState.msg"
   "msg/RadarTarget.msg"
   "msg/SensorState.msg"

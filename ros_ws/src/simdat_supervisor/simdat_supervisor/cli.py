@@ -9,7 +9,7 @@ import argparse
 import sys
 
 from simdat_ids import cli as ids_cli
-from simdat_supervisor import cli_recover, cli_replay, cli_run, cli_verify
+from simdat_supervisor import cli_export, cli_recover, cli_replay, cli_run, cli_verify
 from simdat_supervisor.errors import SimdatError
 from simdat_vehicle.errors import VehicleError
 
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     cli_verify.add_subparser(subparsers)
     cli_replay.add_subparser(subparsers)
     cli_recover.add_subparser(subparsers)
+    cli_export.add_subparser(subparsers)
     ids_cli.add_subparser(subparsers)
     return parser
 

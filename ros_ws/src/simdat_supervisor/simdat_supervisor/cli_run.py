@@ -1,4 +1,9 @@
-"""`simdat run`: a scenario in lockstep (one process per node) or inprocess mode."""
+"""`simdat run`: a scenario in lockstep (one process per node) or inprocess mode.
+
+``--interconnect live`` bridges the bus to a python-can bus (default SocketCAN vcan0; e.g.
+``--can-interface udp_multicast --can-channel 239.74.163.2 --can-option port=43113``).
+Live runs are not reproducible by design: outside traffic and host timing enter the graph.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +13,16 @@ import time
 from pathlib import Path
 from typing import Any
 
+from simdat_supervisor.bus_client import open_bridge
 from simdat_supervisor.clients import CLIENTS, DEFAULT_CLIENTS, client_specs
 from simdat_supervisor.errors import SimdatError, StallError
 from simdat_supervisor.graph_runner import LockstepGraph, default_domain_id
+from simdat_supervisor.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE
 from simdat_supervisor.lockstep import Commit, InProcessTransport
 from simdat_supervisor.manifest import read_manifest
 from simdat_supervisor.progress import Progress
-from simdat_supervisor.run_session import (MODES, INTERCONNECTS, RunConfig, execute_run,
-                                           load_run_scenario, planned_ticks)
+from simdat_supervisor.run_session import (MODES, INTERCONNECTS, RunConfig, client_params,
+                                           execute_run, load_run_scenario, planned_ticks)
 from simdat_ids.demo import DEMO_SCENARIO_PATH
 from simdat_ids.sim_eval import summarize_run
 from simdat_vehicle.scenario import load_scenario
@@ -29,7 +36,14 @@ def add_subparser(subparsers: Any) -> None:
                         'with an RPM masquerade)')
     parser.add_argument('--seed', type=int, default=42, help='run seed (default 42)')
     parser.add_argument('--mode', choices=MODES, default='lockstep')
-    parser.add_argument('--interconnect', choices=INTERCONNECTS, default='forensic')
+    parser.add_argument('--interconnect', choices=INTERCONNECTS, default='forensic',
+                        help='forensic (simulated, deterministic) or live (python-can bridge)')
+    parser.add_argument('--can-interface', default=DEFAULT_INTERFACE, metavar='NAME',
+                        help=f'live: python-can interface (default {DEFAULT_INTERFACE})')
+    parser.add_argument('--can-channel', default=DEFAULT_CHANNEL, metavar='CHANNEL',
+                        help=f'live: python-can channel (default {DEFAULT_CHANNEL})')
+    parser.add_argument('--can-option', action='append', default=[], metavar='KEY=VALUE',
+                        help='live: python-can bus kwarg, repeatable (e.g. port=43113)')
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help='simulated seconds (default: the scenario\'s)')
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
@@ -67,7 +81,9 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
                        mode=args.mode, interconnect=args.interconnect,
                        duration_s=args.duration, clients=clients,
                        stall_timeout_s=args.stall_timeout,
-                       stall_policy=args.stall_policy).validated()
+                       stall_policy=args.stall_policy, can_interface=args.can_interface,
+                       can_channel=args.can_channel,
+                       can_options=','.join(args.can_option)).validated()
     load_run_scenario(config)  # a bad scenario fails here, before any process starts
     return config
 
@@ -75,15 +91,25 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
 def run_inprocess(config: RunConfig) -> dict[str, Any]:
     specs = client_specs(config.clients)
     scenario = load_run_scenario(config)
-    transport = InProcessTransport({spec.name: spec.factory(scenario) for spec in specs})
-    _, ticks = planned_ticks(config, scenario)
-    progress = Progress(ticks, 'inprocess')
+    params = client_params(config)
+    cores: dict[str, Any] = {}
+    try:
+        for spec in specs:
+            cores[spec.name] = spec.factory(scenario, **params.get(spec.name, {}))
+        transport = InProcessTransport(cores)
+        _, ticks = planned_ticks(config, scenario)
+        progress = Progress(ticks, 'inprocess')
 
-    def on_commit(commit: Commit) -> None:
-        progress.update(commit.world.tick + 1)
+        def on_commit(commit: Commit) -> None:
+            progress.update(commit.world.tick + 1)
 
-    start = time.monotonic()  # wall time for the summary only
-    outcome = execute_run(config, transport, on_commit)
+        start = time.monotonic()  # wall time for the summary only
+        outcome = execute_run(config, transport, on_commit)
+    finally:
+        for core in cores.values():  # the Live Mode bus holds a socket
+            close = getattr(core, 'close', None)
+            if close is not None:
+                close()
     return {'run_dir': str(outcome.run_dir), 'ticks': outcome.ticks_committed,
             'ticks_planned': outcome.ticks_planned, 'simulated_s': outcome.simulated_s,
             'wall_s': time.monotonic() - start, 'recording_sha256': outcome.recording_sha256}
@@ -93,6 +119,8 @@ def run_lockstep(config: RunConfig, domain_id: int, quiet: bool) -> dict[str, An
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
+    if config.interconnect == 'live':  # fail here, in one line, before any node starts
+        open_bridge(config.can_interface, config.can_channel, config.can_options).close()
     print(f'lockstep graph on ROS_DOMAIN_ID={domain_id}: supervisor + '
           f'{", ".join(sorted(config.clients))}', file=sys.stderr)
     with LockstepGraph(config, domain_id=domain_id, log=None if quiet else log) as graph:
@@ -123,6 +151,9 @@ def print_summary(config: RunConfig, summary: dict[str, Any]) -> None:
         f'RTF:        {rtf:.2f}',
         f'recording:  sha256 {summary["recording_sha256"]}',
     ]
+    if config.interconnect == 'live':
+        lines.insert(2, f'live bus:   {config.can_interface} {config.can_channel} '
+                     '(not reproducible by design)')
     print('\n'.join(lines))
     manifest = read_manifest(Path(summary['run_dir']))
     print('streams:')

@@ -14,7 +14,6 @@ from simdat_vehicle.brake_ecu import BrakeEcu
 from simdat_vehicle.ecu_states import BrakeState, PowertrainState, SensorState
 from simdat_vehicle.powertrain_ecu import PowertrainEcu
 from simdat_vehicle.sensor_ecu import SensorEcu
-from simdat_vehicle.scenario import ScenarioConfig
 from simdat_vehicle.step import StepClient
 
 
@@ -26,7 +25,8 @@ class ClientSpec:
     service_type: str     # simdat_msgs/srv/<X>Step
     state_type: str       # simdat_msgs/msg/<X>State
     state_class: type
-    factory: Callable[[ScenarioConfig], StepClient[Any]]
+    factory: Callable[..., StepClient[Any]]  # (scenario, **client_params(config)[name])
+    rx_ids: frozenset[int] | None = None  # CAN ids the client reads; None: every frame
 
     @property
     def service_name(self) -> str:
@@ -41,15 +41,16 @@ CLIENTS: dict[str, ClientSpec] = {spec.name: spec for spec in (
     ClientSpec('attacker', 'simdat_ids', 'attacker', 'simdat_msgs/srv/AttackStep',
                'simdat_msgs/msg/AttackState', AttackState, AttackerClient),
     ClientSpec('brake', 'simdat_vehicle', 'brake', 'simdat_msgs/srv/BrakeStep',
-               'simdat_msgs/msg/BrakeState', BrakeState, BrakeEcu),
+               'simdat_msgs/msg/BrakeState', BrakeState, BrakeEcu, BrakeEcu.rx_ids),
     ClientSpec('bus', 'simdat_supervisor', 'bus', 'simdat_msgs/srv/BusStep',
                'simdat_msgs/msg/BusState', BusState, BusClient),
     ClientSpec('ids', 'simdat_ids', 'ids', 'simdat_msgs/srv/IdsStep',
                'simdat_msgs/msg/IdsState', IdsState, IdsClient),
     ClientSpec('powertrain', 'simdat_vehicle', 'powertrain', 'simdat_msgs/srv/PowertrainStep',
-               'simdat_msgs/msg/PowertrainState', PowertrainState, PowertrainEcu),
+               'simdat_msgs/msg/PowertrainState', PowertrainState, PowertrainEcu,
+               PowertrainEcu.rx_ids),
     ClientSpec('sensor', 'simdat_vehicle', 'sensor', 'simdat_msgs/srv/SensorStep',
-               'simdat_msgs/msg/SensorState', SensorState, SensorEcu),
+               'simdat_msgs/msg/SensorState', SensorState, SensorEcu, SensorEcu.rx_ids),
 )}
 
 DEFAULT_CLIENTS = ('brake', 'bus', 'ids', 'powertrain', 'sensor')

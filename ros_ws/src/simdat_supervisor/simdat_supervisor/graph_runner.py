@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterable, Mapping
 from simdat_supervisor import dds_shm
 from simdat_supervisor.clients import client_specs
 from simdat_supervisor.errors import ConfigError, SimdatError
-from simdat_supervisor.run_session import RunConfig
+from simdat_supervisor.run_session import RunConfig, client_params
 
 SUMMARY_PREFIX = 'SIMDAT_SUMMARY '
 _PR_SET_PDEATHSIG = 1
@@ -78,6 +78,7 @@ class _Process:
     name: str
     popen: subprocess.Popen[str]
     reader: threading.Thread
+    last_error: str = ''   # the node's last 'error: ...' line, for the runner's own message
 
 
 @dataclass
@@ -124,8 +125,8 @@ class LockstepGraph:
                                  stdin=subprocess.DEVNULL, text=True, env=self._environment(),
                                  preexec_fn=_die_with_parent)
         reader = threading.Thread(target=self._pump, args=(name, popen), daemon=True)
-        reader.start()
         self._procs[name] = _Process(name, popen, reader)
+        reader.start()
 
     def _pump(self, name: str, popen: subprocess.Popen[str]) -> None:
         assert popen.stdout is not None
@@ -134,15 +135,18 @@ class LockstepGraph:
             if line.startswith(SUMMARY_PREFIX):
                 self._summary = json.loads(line[len(SUMMARY_PREFIX):])
                 continue
+            if 'error: ' in line:
+                self._procs[name].last_error = line[line.index('error: ') + 7:]
             if self.log is not None:
                 self.log(f'[{name}] {line}')
 
     def start_clients(self, names: Iterable[str] | None = None) -> None:
         specs = {s.name: s for s in client_specs(self.config.clients)}
+        from_config = client_params(self.config)   # e.g. the bus node's interconnect
         for name in (names if names is not None else specs):
             spec = specs[name]
             params = {'use_sim_time': True, 'scenario': str(self.config.scenario_path),
-                      **self.client_params.get(name, {})}
+                      **from_config.get(name, {}), **self.client_params.get(name, {})}
             self._spawn(name, node_command(spec.package, spec.executable, params))
 
     def start_supervisor(self) -> None:
@@ -151,8 +155,9 @@ class LockstepGraph:
             'scenario': str(config.scenario_path), 'output_dir': str(config.output_dir),
             'seed': config.seed, 'clients': list(config.clients),
             'stall_timeout_s': config.stall_timeout_s, 'stall_policy': config.stall_policy,
-            'interconnect': config.interconnect, 'use_sim_time': True,
-            **self.supervisor_params}
+            'interconnect': config.interconnect, 'can_interface': config.can_interface,
+            'can_channel': config.can_channel, 'can_options': config.can_options,
+            'use_sim_time': True, **self.supervisor_params}
         if config.duration_s is not None:
             params['duration_s'] = float(config.duration_s)
         self._spawn('supervisor', node_command('simdat_supervisor', 'supervisor', params))
@@ -184,9 +189,10 @@ class LockstepGraph:
             for other in self._procs.values():
                 exited = other.popen.poll()
                 if other is not proc and exited is not None and not self._killed(other):
-                    self.stop()
+                    self.stop()  # joins the readers: last_error is complete
+                    reason = other.last_error or 'see its log above'
                     raise SimdatError(f'{other.name} exited with code {exited} before the '
-                                      'run ended (see its log above)')
+                                      f'run ended: {reason}')
             if timeout_s is not None and time.monotonic() - start > timeout_s:
                 raise SimdatError(f'supervisor still running after {timeout_s} s')
         proc.reader.join(timeout=5.0)

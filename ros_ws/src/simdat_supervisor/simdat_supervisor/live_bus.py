@@ -27,6 +27,34 @@ DEFAULT_INTERFACE = 'socketcan'
 DEFAULT_CHANNEL = 'vcan0'
 
 
+def _option_value(text: str) -> Any:
+    lowered = text.lower()
+    if lowered in ('true', 'false'):
+        return lowered == 'true'
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_can_options(text: str) -> dict[str, Any]:
+    """python-can bus kwargs from ``'port=43123,hop_limit=1'`` (bool, int, float or str).
+
+    One flat string, so it passes unchanged as a ROS parameter and a CLI option.
+    """
+    options: dict[str, Any] = {}
+    for item in (part.strip() for part in text.split(',')):
+        if not item:
+            continue
+        key, sep, value = item.partition('=')
+        if not sep or not key.strip().isidentifier():
+            raise InterconnectError(f'can_options: {item!r} is not KEY=VALUE')
+        options[key.strip()] = _option_value(value.strip())
+    return options
+
+
 class LiveBus:
     """A python-can bus as a context manager: ``with LiveBus('udp_multicast', group) as bus``."""
 
@@ -83,8 +111,8 @@ class LiveBus:
                                         f'0x{frame.arbitration_id:X}: {err}') from err
             self.frames_sent += 1
 
-    def receive(self, timeout_s: float = 0.0) -> list[CanFrame]:
-        """All frames available now, waiting at most ``timeout_s`` for the first one.
+    def receive(self, timeout_s: float = 0.0, limit: int | None = None) -> list[CanFrame]:
+        """All frames available now (at most ``limit``), waiting ``timeout_s`` for the first.
 
         Error and remote frames are skipped. ``bus_time_ns`` = python-can timestamp in ns;
         ``sender`` is empty (unknown on a real bus); ``queued_time_ns`` = ``bus_time_ns``.
@@ -92,7 +120,7 @@ class LiveBus:
         bus = self._require()
         frames: list[CanFrame] = []
         wait_s = timeout_s
-        while True:
+        while limit is None or len(frames) < limit:
             try:
                 message = bus.recv(timeout=wait_s)
             except (can.CanError, OSError) as err:
@@ -108,6 +136,7 @@ class LiveBus:
                                    message.is_extended_id, bus_time_ns=time_ns,
                                    queued_time_ns=max(time_ns, 0)))
             self.frames_received += 1
+        return frames
 
 
 def receive_until(bus: LiveBus, count: int, deadline_s: float) -> list[CanFrame]:

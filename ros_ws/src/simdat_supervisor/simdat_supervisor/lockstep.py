@@ -17,9 +17,17 @@ from simdat_vehicle.step import SequencedClient, StepClient, StepRequest, StepRe
 from simdat_vehicle.world import WorldState
 
 
+def _nothing() -> None:
+    pass
+
+
 class Transport(Protocol):
-    def step_all(self, request: StepRequest) -> Mapping[str, StepResult[Any]]:
-        """Send REQUEST(k) to every client and return once every Ack(c, k) is in."""
+    def step_all(self, requests: Mapping[str, StepRequest],
+                 while_waiting: Callable[[], None] = _nothing) -> Mapping[str, StepResult[Any]]:
+        """Send REQUEST(k) to every client and return once every Ack(c, k) is in.
+
+        ``while_waiting`` runs once after the requests are out, while the clients compute.
+        """
         ...
 
 
@@ -38,8 +46,10 @@ class InProcessTransport:
     def __init__(self, clients: Mapping[str, StepClient[Any]]) -> None:
         self._clients = {name: SequencedClient(clients[name]) for name in sorted(clients)}
 
-    def step_all(self, request: StepRequest) -> dict[str, StepResult[Any]]:
-        return {name: client.step(request) for name, client in self._clients.items()}
+    def step_all(self, requests: Mapping[str, StepRequest],
+                 while_waiting: Callable[[], None] = _nothing) -> dict[str, StepResult[Any]]:
+        while_waiting()
+        return {name: client.step(requests[name]) for name, client in self._clients.items()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,7 +64,8 @@ class Commit:
 class LockstepEngine:
     def __init__(self, *, seed: int, tick_period_ns: int, backend: Backend,
                  transport: Transport, clients: tuple[str, ...], bus: ForensicBus,
-                 recorder: Recorder, suspended_senders: frozenset[str] = frozenset()) -> None:
+                 recorder: Recorder, suspended_senders: frozenset[str] = frozenset(),
+                 rx_filters: Mapping[str, frozenset[int] | None] | None = None) -> None:
         self.seed = seed
         self.tick_period_ns = tick_period_ns
         self.backend = backend
@@ -63,24 +74,50 @@ class LockstepEngine:
         self.bus = bus
         self.recorder = recorder
         self.suspended_senders = suspended_senders
+        # Each client receives the delivered frames its acceptance filter passes (None: all).
+        self.rx_filters = dict(rx_filters or {})
         self.committed_ticks = 0
 
     def run(self, ticks: int, on_commit: Callable[[Commit], None] | None = None) -> int:
-        """Run ticks 0..ticks-1; returns the number of committed ticks."""
+        """Run ticks 0..ticks-1; returns the number of committed ticks.
+
+        Recording and observer output of COMMIT(k) run while the clients compute tick k + 1:
+        they read committed data only, so the bytes are the same, and the supervisor's I/O
+        no longer adds to the tick time. On any exit every committed tick is written.
+        """
         rx: tuple[CanFrame, ...] = ()
         brake_decel_mps2 = 0.0
-        for tick in range(ticks):
-            world = self.backend.step(tick, brake_decel_mps2)
-            request = StepRequest(tick, self.seed, self.tick_period_ns, world, rx)
-            results = self.transport.step_all(request)
-            commit = self._commit(tick, world, results)
-            self.committed_ticks = tick + 1
-            if on_commit is not None:
-                on_commit(commit)
-            rx = commit.window.frames
-            brake = results.get('brake')
-            brake_decel_mps2 = float(brake.state.decel_mps2) if brake is not None else 0.0
+        pending = _Once()
+        try:
+            for tick in range(ticks):
+                world = self.backend.step(tick, brake_decel_mps2)
+                results = self.transport.step_all(self._requests(tick, world, rx), pending)
+                pending()  # a transport that never called it still writes tick k - 1 first
+                commit = self._commit(tick, world, results)
+                self.committed_ticks = tick + 1
+                pending = _Once(self._write, commit, on_commit)
+                rx = commit.window.frames
+                brake = results.get('brake')
+                brake_decel_mps2 = float(brake.state.decel_mps2) if brake is not None else 0.0
+        finally:
+            pending()
         return self.committed_ticks
+
+    def _write(self, commit: Commit, on_commit: Callable[[Commit], None] | None) -> None:
+        self.recorder.record_tick(commit.world, commit.results, commit.window,
+                                  self.tick_period_ns)
+        if on_commit is not None:
+            on_commit(commit)
+
+    def _requests(self, tick: int, world: WorldState,
+                  rx: tuple[CanFrame, ...]) -> dict[str, StepRequest]:
+        requests = {}
+        for name in self.clients:
+            accepted = self.rx_filters.get(name)
+            frames = rx if accepted is None else tuple(
+                f for f in rx if f.arbitration_id in accepted)
+            requests[name] = StepRequest(tick, self.seed, self.tick_period_ns, world, frames)
+        return requests
 
     def _commit(self, tick: int, world: WorldState,
                 results: Mapping[str, StepResult[Any]]) -> Commit:
@@ -104,5 +141,17 @@ class LockstepEngine:
         self.bus.submit(queued)
         window = self.bus.advance(end_ns)
         ordered = {name: results[name] for name in self.clients}
-        self.recorder.record_tick(world, ordered, window, self.tick_period_ns)
         return Commit(world, ordered, window)
+
+
+class _Once:
+    """A deferred call that runs at most once (the write-back of the last commit)."""
+
+    def __init__(self, func: Callable[..., None] | None = None, *args: Any) -> None:
+        self._func = func
+        self._args = args
+
+    def __call__(self) -> None:
+        func, self._func = self._func, None
+        if func is not None:
+            func(*self._args)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib
 import time
-from typing import Any
+from typing import Any, Callable, Mapping
 
 from rclpy.client import Client
 from rclpy.executors import Executor
@@ -70,21 +70,28 @@ class RosTransport:
                 last_report = now
             self._executor.spin_once(timeout_sec=_SPIN_SLICE_S)
 
-    def step_all(self, request: StepRequest) -> dict[str, StepResult[Any]]:
-        world = to_msg(request.world, WorldStateMsg, request.time_ns)
-        rx = [to_msg(frame, CanFrameMsg) for frame in request.rx_frames]
+    def step_all(self, requests: Mapping[str, StepRequest],
+                 while_waiting: Callable[[], None] = lambda: None
+                 ) -> dict[str, StepResult[Any]]:
+        first = requests[self._specs[0].name]
+        world = to_msg(first.world, WorldStateMsg, first.time_ns)  # one snapshot for all
+        converted: dict[CanFrame, Any] = {}
         futures: dict[str, Future] = {}
         for spec in self._specs:
+            request = requests[spec.name]
             client = self._clients[spec.name]
             msg = client.srv_type.Request()
             msg.tick = request.tick
             msg.seed = request.seed
             msg.tick_period_ns = request.tick_period_ns
             msg.world = world
-            msg.rx_frames = rx
+            msg.rx_frames = [converted[f] if f in converted else
+                             converted.setdefault(f, to_msg(f, CanFrameMsg))
+                             for f in request.rx_frames]
             futures[spec.name] = client.call_async(msg)
-        self._await(request.tick, futures)
-        return {spec.name: self._result(spec, request.tick, futures[spec.name].result())
+        while_waiting()  # the previous commit is written while the clients compute
+        self._await(first.tick, futures)
+        return {spec.name: self._result(spec, first.tick, futures[spec.name].result())
                 for spec in self._specs}
 
     def _await(self, tick: int, futures: dict[str, Future]) -> None:

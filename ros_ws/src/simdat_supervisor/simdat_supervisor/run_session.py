@@ -9,11 +9,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from simdat_supervisor.clients import DEFAULT_CLIENTS, client_specs
 from simdat_supervisor.errors import ConfigError
 from simdat_supervisor.forensic_bus import ForensicBus
+from simdat_supervisor.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE, parse_can_options
 from simdat_supervisor.lockstep import Commit, LockstepEngine, Transport
 from simdat_supervisor.manifest import file_sha256, write_manifest
 from simdat_supervisor.recording import BAG_FOLDER, RunRecorder, run_info
@@ -38,6 +39,9 @@ class RunConfig:
     stall_timeout_s: float = 5.0
     stall_policy: str = 'wait'
     bitrate_bps: int = 500_000
+    can_interface: str = DEFAULT_INTERFACE   # Live Mode: python-can interface
+    can_channel: str = DEFAULT_CHANNEL       # Live Mode: python-can channel
+    can_options: str = ''                    # Live Mode: python-can kwargs, KEY=VALUE,...
 
     def validated(self) -> RunConfig:
         if self.mode not in MODES:
@@ -54,8 +58,24 @@ class RunConfig:
             raise ConfigError(f'stall_timeout_s: {self.stall_timeout_s} must be positive')
         if self.stall_policy not in ('wait', 'abort'):
             raise ConfigError(f'stall_policy: {self.stall_policy!r} is not one of wait, abort')
+        if self.interconnect == 'live' and 'bus' not in self.clients:
+            raise ConfigError('interconnect: live needs the bus client (it is the bridge)')
+        parse_can_options(self.can_options)
         client_specs(self.clients)
         return self
+
+    def live_fields(self) -> dict[str, str]:
+        """The python-can bus of a live run; empty in Forensic Mode (whose bytes stay put)."""
+        if self.interconnect != 'live':
+            return {}
+        return {'can_interface': self.can_interface, 'can_channel': self.can_channel,
+                'can_options': self.can_options}
+
+
+def client_params(config: RunConfig) -> dict[str, dict[str, Any]]:
+    """Per-client factory kwargs (in-process) = ROS parameters (lockstep) of a run."""
+    return {'bus': {'interconnect': config.interconnect, 'can_interface': config.can_interface,
+                    'can_channel': config.can_channel, 'can_options': config.can_options}}
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,6 +131,7 @@ def execute_run(config: RunConfig, transport: Transport,
         'interconnect': config.interconnect,
         'clients': [spec.name for spec in specs],
         'tick_period_ns': tick_period_ns,
+        **config.live_fields(),
     }
     # run_info goes into the MCAP at once, so `simdat recover` can rebuild the manifest. The
     # mode and the planned length stay out of the bag: lockstep and inprocess recordings, and
@@ -120,7 +141,7 @@ def execute_run(config: RunConfig, transport: Transport,
         seed=config.seed, tick_period_ns=tick_period_ns,
         backend=make_backend(scenario, config.seed), transport=transport,
         clients=tuple(s.name for s in specs), bus=ForensicBus(config.bitrate_bps),
-        recorder=recorder)
+        recorder=recorder, rx_filters={spec.name: spec.rx_ids for spec in specs})
     try:
         engine.run(ticks, on_commit)
     finally:

@@ -25,6 +25,7 @@ from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import WorldState as WorldStateMsg
 from simdat_supervisor.clients import DEFAULT_CLIENTS, client_specs
 from simdat_supervisor.errors import SimdatError, StallError
+from simdat_supervisor.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE
 from simdat_supervisor.lockstep import Commit
 from simdat_supervisor.recording import CLOCK_TOPIC, FRAMES_TOPIC, WORLD_TOPIC
 from simdat_supervisor.ros_transport_node import RosTransport
@@ -56,6 +57,10 @@ class SupervisorNode(Node):
         declare('stall_policy', 'wait', _describe('on a stall: wait (hold clock) | abort'))
         declare('startup_timeout_s', 0.0, _describe('wait for clients [s]; 0 waits forever'))
         declare('interconnect', 'forensic', _describe('CAN interconnect: forensic | live'))
+        # Live Mode: recorded in run_info; the bus node (its own parameters) opens the bus.
+        declare('can_interface', DEFAULT_INTERFACE, _describe('Live Mode: python-can interface'))
+        declare('can_channel', DEFAULT_CHANNEL, _describe('Live Mode: python-can channel'))
+        declare('can_options', '', _describe('Live Mode: python-can kwargs KEY=VALUE,...'))
         self._clock_pub = self.create_publisher(
             Clock, CLOCK_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self._world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC,
@@ -76,6 +81,9 @@ class SupervisorNode(Node):
             scenario_path=Path(scenario), output_dir=Path(output_dir),
             seed=int(self.param('seed')), mode='lockstep',
             interconnect=str(self.param('interconnect')),
+            can_interface=str(self.param('can_interface')),
+            can_channel=str(self.param('can_channel')),
+            can_options=str(self.param('can_options')),
             duration_s=duration_s if duration_s > 0.0 else None,
             clients=tuple(self.param('clients')),
             stall_timeout_s=float(self.param('stall_timeout_s')),

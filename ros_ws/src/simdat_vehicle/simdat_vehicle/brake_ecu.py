@@ -18,6 +18,8 @@ AEB_COMMAND_ID = 0xA0
 
 class BrakeEcu:
     name = 'brake'
+    # Acceptance filter of the ECU's CAN controller: the frames it reads.
+    rx_ids: frozenset[int] | None = frozenset({AEB_COMMAND_ID})
 
     def __init__(self, scenario: ScenarioConfig | None = None,
                  network: VehicleNetwork | None = None,

@@ -20,6 +20,8 @@ BRAKE_ACTIVE_MPS2 = 0.1
 
 class PowertrainEcu:
     name = 'powertrain'
+    # Acceptance filter of the ECU's CAN controller: the frames it reads.
+    rx_ids: frozenset[int] | None = frozenset({BRAKE_STATUS_ID})
 
     def __init__(self, scenario: ScenarioConfig | None = None,
                  network: VehicleNetwork | None = None,

@@ -23,6 +23,8 @@ RADAR_OBJECT_ID = 0x200
 
 class SensorEcu:
     name = 'sensor'
+    # Acceptance filter of the ECU's CAN controller: the frames it reads.
+    rx_ids: frozenset[int] | None = frozenset({RADAR_OBJECT_ID})
 
     def __init__(self, scenario: ScenarioConfig | None = None,
                  network: VehicleNetwork | None = None) -> None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -21,20 +21,31 @@ from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_vehicle.can_frame import CanFrame
 from simdat_vehicle.errors import VehicleError
 from simdat_vehicle.msg_conversion import from_msg, to_msg
-from simdat_vehicle.scenario import DEFAULT_SCENARIO_PATH, ScenarioConfig, load_scenario
+from simdat_vehicle.scenario import DEFAULT_SCENARIO_PATH, load_scenario
 from simdat_vehicle.step import SequencedClient, StepClient, StepRequest
 from simdat_vehicle.world import WorldState
+
+
+# Extra read-only parameters of a core: name -> (default, description); passed as kwargs.
+CoreParams = Mapping[str, tuple[Any, str]]
 
 
 class StepServiceNode(Node):
     """Serves ``/simdat/<name>/step`` for one client core."""
 
     def __init__(self, name: str, service_type: Any, state_msg_type: Any,
-                 core_factory: Callable[[ScenarioConfig], StepClient[Any]]) -> None:
+                 core_factory: Callable[..., StepClient[Any]],
+                 core_params: CoreParams | None = None) -> None:
         super().__init__(name, parameter_overrides=[Parameter('use_sim_time', value=True)])
         self.declare_parameter('scenario', str(DEFAULT_SCENARIO_PATH), ParameterDescriptor(
             description='scenario YAML (the same file as the supervisor\'s)', read_only=True))
-        core = core_factory(load_scenario(str(self.get_parameter('scenario').value)))
+        kwargs = {}
+        for key, (default, text) in (core_params or {}).items():
+            self.declare_parameter(key, default, ParameterDescriptor(description=text,
+                                                                     read_only=True))
+            kwargs[key] = self.get_parameter(key).value
+        core = core_factory(load_scenario(str(self.get_parameter('scenario').value)), **kwargs)
+        self.core = core
         self.declare_parameter('step_delay_s', 0.0, ParameterDescriptor(
             description='fault injection: wall-clock delay before each acknowledgement [s]',
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
@@ -81,13 +92,18 @@ def make_executor() -> Executor:
 
 
 def run_client_node(name: str, service_type: Any, state_msg_type: Any,
-                    core_factory: Callable[[ScenarioConfig], StepClient[Any]],
-                    args: list[str] | None = None) -> None:
-    """The Jazzy main() of a client node process."""
+                    core_factory: Callable[..., StepClient[Any]],
+                    args: list[str] | None = None, *, core_params: CoreParams | None = None,
+                    fatal_errors: tuple[type[Exception], ...] = ()) -> None:
+    """The Jazzy main() of a client node process.
+
+    ``fatal_errors``: exceptions of the core's start-up (e.g. an unavailable CAN interface)
+    printed as one line with exit code 2, like a bad scenario.
+    """
     rclpy.init(args=args)
     try:
-        node = StepServiceNode(name, service_type, state_msg_type, core_factory)
-    except VehicleError as err:  # bad scenario or parameter file: one line, no traceback
+        node = StepServiceNode(name, service_type, state_msg_type, core_factory, core_params)
+    except (VehicleError, *fatal_errors) as err:  # one line, no traceback
         print(f'error: {err}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
@@ -99,5 +115,8 @@ def run_client_node(name: str, service_type: Any, state_msg_type: Any,
         pass
     finally:
         executor.shutdown()
+        close = getattr(node.core, 'close', None)
+        if close is not None:  # a core holding an OS resource (the Live Mode CAN socket)
+            close()
         node.destroy_node()
         rclpy.try_shutdown()

@@ -1,0 +1,41 @@
+"""A result table written as CSV and printed as a Markdown table."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+def cell(value: Any) -> str:
+    """Floats with 6 significant digits (stable text); everything else as str."""
+    if isinstance(value, float):
+        return f'{value:.6g}'
+    return str(value)
+
+
+@dataclass
+class Table:
+    columns: tuple[str, ...]
+    rows: list[tuple[Any, ...]] = field(default_factory=list)
+
+    def add(self, *values: Any) -> None:
+        if len(values) != len(self.columns):
+            raise ValueError(f'row of {len(values)} values for {len(self.columns)} columns')
+        self.rows.append(values)
+
+    def write_csv(self, path: Path) -> Path:
+        with open(path, 'w', newline='', encoding='utf-8') as stream:
+            writer = csv.writer(stream, lineterminator='\n')
+            writer.writerow(self.columns)
+            writer.writerows([cell(v) for v in row] for row in self.rows)
+        return path
+
+    def markdown(self) -> str:
+        text = [[cell(v) for v in row] for row in self.rows]
+        widths = [max([len(c)] + [len(r[i]) for r in text]) for i, c in enumerate(self.columns)]
+        lines = ['| ' + ' | '.join(c.ljust(w) for c, w in zip(self.columns, widths)) + ' |',
+                 '|' + '|'.join('-' * (w + 2) for w in widths) + '|']
+        lines += ['| ' + ' | '.join(v.ljust(w) for v, w in zip(r, widths)) + ' |' for r in text]
+        return '\n'.join(lines)
