@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from simdat_ids.e2e_crc import e2e_crc
+from simdat_vehicle.e2e import e2e_crc
 from simdat_ids.frames import FrameBatch
 from simdat_ids.profile import Profile, load_profile
 

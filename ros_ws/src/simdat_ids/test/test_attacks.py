@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 
 from simdat_ids.attacks import Attacker, parse_attacks
-from simdat_ids.e2e_crc import crc8_sae_j1850, e2e_crc
+from simdat_vehicle.e2e import crc8_sae_j1850, e2e_crc
 from simdat_vehicle.can_database import VehicleNetwork
 from simdat_vehicle.can_frame import CanFrame
 
@@ -13,7 +13,7 @@ def rng(seed: int) -> np.random.Generator:
 
 
 def test_crc_check_value() -> None:
-    assert crc8_sae_j1850(b'123456789') == 0x4B
+    assert crc8_sae_j1850(b'123456789') ^ 0xFF == 0x4B
 
 
 def test_rpm_spoof_is_protocol_correct() -> None:

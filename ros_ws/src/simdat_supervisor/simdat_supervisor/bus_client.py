@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from simdat_supervisor.can_bits import frame_bits
+from simdat_supervisor.bus_monitor import tick_statistics
 from simdat_supervisor.errors import ConfigError
 from simdat_supervisor.live_bridge import LiveBridge, LiveRxFrame
 from simdat_supervisor.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE, parse_can_options
@@ -64,15 +64,14 @@ class BusClient:
             self._bridge.reset()
 
     def step(self, request: StepRequest) -> StepResult[BusState]:
-        bits = sum(frame_bits(frame) for frame in request.rx_frames)
-        load = bits / (self.bitrate_bps * request.tick_period_ns * 1e-9)
+        stats = tick_statistics(request.rx_frames, request.tick_period_ns, self.bitrate_bps)
         if self._bridge is None:
-            state = BusState(request.tick, self.interconnect, len(request.rx_frames), bits,
-                             load)
+            state = BusState(request.tick, self.interconnect, stats.frames, stats.bits,
+                             stats.load)
             return StepResult((), state)
         live = self._bridge.exchange(request.tick, request.time_ns, request.tick_period_ns,
                                      request.rx_frames)
-        state = BusState(request.tick, self.interconnect, len(request.rx_frames), bits, load,
+        state = BusState(request.tick, self.interconnect, stats.frames, stats.bits, stats.load,
                          live.frames_sent, len(live.received), live.received)
         return StepResult(live.tx_frames, state)
 
