@@ -9,7 +9,8 @@ import argparse
 import sys
 
 from simdat_ids import cli as ids_cli
-from simdat_supervisor import cli_export, cli_recover, cli_replay, cli_run, cli_verify
+from simdat_supervisor import (cli_experiment, cli_export, cli_recover, cli_replay, cli_run,
+                               cli_sweep, cli_verify)
 from simdat_supervisor.errors import SimdatError
 from simdat_vehicle.errors import VehicleError
 
@@ -27,6 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
     cli_recover.add_subparser(subparsers)
     cli_export.add_subparser(subparsers)
     ids_cli.add_subparser(subparsers)
+    cli_experiment.add_subparser(subparsers)
+    cli_sweep.add_subparser(subparsers)
     return parser
 
 

@@ -100,11 +100,15 @@ class SupervisorNode(Node):
         tick = commit.world.tick
         period_ns = commit.window.end_ns - commit.window.start_ns
         stamp_ns = tick * period_ns
-        self._world_pub.publish(to_msg(commit.world, WorldStateMsg, stamp_ns))
+        # Observer topics cost conversion and DDS writes: skip the ones nobody subscribes to.
+        if self._world_pub.get_subscription_count():
+            self._world_pub.publish(to_msg(commit.world, WorldStateMsg, stamp_ns))
         for name, (publisher, msg_type) in self._state_pubs.items():
-            publisher.publish(to_msg(commit.results[name].state, msg_type, stamp_ns))
-        for frame in commit.window.frames:
-            self._frames_pub.publish(to_msg(frame, CanFrameMsg))
+            if publisher.get_subscription_count():
+                publisher.publish(to_msg(commit.results[name].state, msg_type, stamp_ns))
+        if self._frames_pub.get_subscription_count():
+            for frame in commit.window.frames:
+                self._frames_pub.publish(to_msg(frame, CanFrameMsg))
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = divmod(commit.window.end_ns, 1_000_000_000)
         self._clock_pub.publish(clock)
