@@ -25,6 +25,11 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument('--scenario', type=Path, default=None,
                         help='scenario whose ids: keys configure the IDS (default: the '
                         'recorded one)')
+    parser.add_argument('--mode', choices=('inprocess', 'lockstep'), default='inprocess',
+                        help='lockstep: the IDS as its own ROS node process behind its step '
+                        'service (default: inprocess)')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS_DOMAIN_ID for --mode lockstep')
     parser.set_defaults(handler=run)
 
 
@@ -38,7 +43,11 @@ def default_out(run_dir: Path) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else default_out(args.run_dir)
-    outcome = replay_run(args.run_dir, out, args.scenario)
+    if args.mode == 'lockstep':
+        from simdat_supervisor.replay_graph_node import replay_through_graph
+        outcome = replay_through_graph(args.run_dir, out, args.scenario, args.domain_id)
+    else:
+        outcome = replay_run(args.run_dir, out, args.scenario)
     verdict = ('identical to the recorded one' if outcome.reproduced
                else 'differs from the recorded one')
     print(f'replayed {outcome.ticks} ticks into {outcome.run_dir}\n'

@@ -16,7 +16,7 @@ import tempfile
 import typing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, cast
+from typing import Any, Callable, Iterator, cast
 
 from simdat_supervisor.bag_reader import BagScan
 from simdat_supervisor.can_bits import frame_bits
@@ -24,7 +24,7 @@ from simdat_supervisor.cdr_codec import MessageCatalog
 from simdat_supervisor.clients import CLIENTS
 from simdat_supervisor.errors import ConfigError, RecordingError
 from simdat_supervisor.forensic_bus import BusWindow, ForensicBus
-from simdat_supervisor.lockstep import InProcessTransport, LockstepEngine
+from simdat_supervisor.lockstep import InProcessTransport, LockstepEngine, Transport
 from simdat_supervisor.manifest import MANIFEST_NAME, write_manifest
 from simdat_supervisor.recording import (CLOCK_TOPIC, FRAMES_TOPIC, WORLD_TOPIC, RunRecorder,
                                          run_info)
@@ -149,8 +149,21 @@ def _scenario(manifest: dict[str, Any], override: Path | None) -> tuple[Scenario
         raise ConfigError(str(err)) from err
 
 
-def replay_run(source: Path, out: Path, scenario_path: Path | None = None) -> ReplayOutcome:
-    """Replay ``source`` into a new run folder ``out`` with the IDS of the (given) scenario."""
+TransportFactory = Callable[[ScenarioConfig, Path], Transport]
+
+
+def inprocess_ids(scenario: ScenarioConfig, scenario_file: Path) -> Transport:
+    del scenario_file
+    return InProcessTransport({IDS: CLIENTS[IDS].factory(scenario)})
+
+
+def replay_run(source: Path, out: Path, scenario_path: Path | None = None,
+               transport: TransportFactory = inprocess_ids) -> ReplayOutcome:
+    """Replay ``source`` into a new run folder ``out`` with the IDS of the (given) scenario.
+
+    ``transport`` gets the scenario and a file holding it; the default runs the IDS core
+    in-process, ``replay_graph_node`` runs it as its own ROS node behind its step service.
+    """
     manifest = checked_manifest(source)
     if out.exists() and any(out.iterdir()):
         raise ConfigError(f'--out: {out} exists and is not empty (runs are never overwritten)')
@@ -169,19 +182,24 @@ def replay_run(source: Path, out: Path, scenario_path: Path | None = None) -> Re
     recorder = RunRecorder(out, (spec,), catalog, run_info=run_info(
         **{k: v for k, v in fields.items() if isinstance(v, (str, int, list))}))
     backend = ReplayBackend(recorded_ticks(bag_path(source, manifest), catalog))
-    engine = LockstepEngine(seed=seed, tick_period_ns=period_ns, backend=backend,
-                            transport=InProcessTransport({IDS: spec.factory(scenario)}),
-                            clients=(IDS,), bus=cast(ForensicBus, ReplayBus(backend)),
-                            recorder=recorder)
     try:
-        engine.run(ticks)
+        with tempfile.TemporaryDirectory() as folder:
+            scenario_file = scenario_path or Path(folder) / 'scenario.yaml'
+            if scenario_path is None:
+                scenario_file.write_text(scenario_text, encoding='utf-8')
+            engine = LockstepEngine(seed=seed, tick_period_ns=period_ns, backend=backend,
+                                    transport=transport(scenario, scenario_file),
+                                    clients=(IDS,), bus=cast(ForensicBus, ReplayBus(backend)),
+                                    recorder=recorder)
+            engine.run(ticks)
     finally:
         recorder.close()
         streams = recorder.stream_hashes()
         original = manifest['streams'].get(IDS_TOPIC)
-        fields.update(ticks=engine.committed_ticks, complete=engine.committed_ticks == ticks,
+        committed = recorder.ticks
+        fields.update(ticks=committed, complete=committed == ticks,
                       **recorder.manifest_fields())
         fields['replay_of']['ids_state_sha256'] = original
         fields['replay_of']['ids_state_reproduced'] = streams[IDS_TOPIC] == original
         write_manifest(out, fields, streams)
-    return ReplayOutcome(out, engine.committed_ticks, streams[IDS_TOPIC], original)
+    return ReplayOutcome(out, recorder.ticks, streams[IDS_TOPIC], original)
