@@ -29,9 +29,11 @@ def no_leftovers() -> Iterator[None]:
     """Fail the test if it leaves a child process or a shared-memory segment behind."""
     before = _shm_segments()
     me = psutil.Process()
+    # Helpers earlier tests left on purpose (multiprocessing's resource tracker) are not ours.
+    existing = {p.pid for p in me.children(recursive=True)}
     yield
-    children = [p for p in me.children(recursive=True) if p.is_running()
-                and p.status() != psutil.STATUS_ZOMBIE]
+    children = [p for p in me.children(recursive=True) if p.pid not in existing
+                and p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
     assert not children, f'processes left behind: {[p.cmdline()[:2] for p in children]}'
     # /dev/shm is machine-wide: other DDS programs (a user's graph) may add segments, so the
     # segment check is strict only where nothing else runs (CI sets SIMDAT_STRICT_SHM=1).
