@@ -46,6 +46,8 @@ def add_subparser(subparsers: Any) -> None:
                         help='live: python-can bus kwarg, repeatable (e.g. port=43113)')
     parser.add_argument('--duration', type=float, default=None, metavar='S',
                         help='simulated seconds (default: the scenario\'s)')
+    parser.add_argument('--tick-period', type=float, default=None, metavar='S',
+                        help='logical step in s (default: the scenario\'s, 20 ms)')
     parser.add_argument('--out', type=Path, default=None, metavar='DIR',
                         help='run folder (default: runs/<scenario>-seed<seed>-<mode>[-N])')
     parser.add_argument('--clients', default=None,
@@ -79,7 +81,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
                                                                   args.mode)
     config = RunConfig(scenario_path=args.scenario, output_dir=out, seed=args.seed,
                        mode=args.mode, interconnect=args.interconnect,
-                       duration_s=args.duration, clients=clients,
+                       duration_s=args.duration, tick_period_s=args.tick_period,
+                       clients=clients,
                        stall_timeout_s=args.stall_timeout,
                        stall_policy=args.stall_policy, can_interface=args.can_interface,
                        can_channel=args.can_channel,

@@ -160,6 +160,8 @@ class LockstepGraph:
             'use_sim_time': True, **self.supervisor_params}
         if config.duration_s is not None:
             params['duration_s'] = float(config.duration_s)
+        if config.tick_period_s is not None:
+            params['tick_period_s'] = float(config.tick_period_s)
         self._spawn('supervisor', node_command('simdat_supervisor', 'supervisor', params))
 
     def pid(self, name: str) -> int:

@@ -6,6 +6,7 @@ The recording is finalised on every exit path (done, stall abort, Ctrl-C): the M
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,7 @@ class RunConfig:
     mode: str = 'lockstep'
     interconnect: str = 'forensic'
     duration_s: float | None = None   # None: the scenario's duration
+    tick_period_s: float | None = None  # None: the scenario's tick period (20 ms)
     clients: tuple[str, ...] = DEFAULT_CLIENTS
     stall_timeout_s: float = 5.0
     stall_policy: str = 'wait'
@@ -54,6 +56,9 @@ class RunConfig:
         if self.duration_s is not None and not (math.isfinite(self.duration_s)
                                                 and self.duration_s > 0.0):
             raise ConfigError(f'duration_s: {self.duration_s} must be a positive number')
+        if self.tick_period_s is not None and not (
+                math.isfinite(self.tick_period_s) and 0.001 <= self.tick_period_s <= 1.0):
+            raise ConfigError(f'tick_period_s: {self.tick_period_s} must be in [0.001, 1] s')
         if not (math.isfinite(self.stall_timeout_s) and self.stall_timeout_s > 0.0):
             raise ConfigError(f'stall_timeout_s: {self.stall_timeout_s} must be positive')
         if self.stall_policy not in ('wait', 'abort'):
@@ -99,10 +104,14 @@ def make_backend(scenario: ScenarioConfig, seed: int) -> KinematicBackend | Scen
 
 
 def load_run_scenario(config: RunConfig) -> ScenarioConfig:
+    """The run's scenario, with the tick period override applied (the backend steps by it)."""
     try:
-        return load_scenario(config.scenario_path)
+        scenario = load_scenario(config.scenario_path)
     except VehicleError as err:
         raise ConfigError(str(err)) from err
+    if config.tick_period_s is not None:
+        scenario = dataclasses.replace(scenario, tick_period_s=config.tick_period_s)
+    return scenario
 
 
 def planned_ticks(config: RunConfig, scenario: ScenarioConfig) -> tuple[int, int]:

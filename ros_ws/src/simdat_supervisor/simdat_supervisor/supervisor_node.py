@@ -52,6 +52,8 @@ class SupervisorNode(Node):
         declare('output_dir', '', _describe('run folder to create (must not exist or be empty)'))
         declare('seed', 42, _describe('run seed; every component stream is spawned from it'))
         declare('duration_s', 0.0, _describe('simulated duration [s]; 0 for the scenario\'s'))
+        declare('tick_period_s', 0.0, _describe('logical step [s]; 0 for the scenario\'s '
+                                                '(20 ms)'))
         declare('clients', list(DEFAULT_CLIENTS), _describe('active clients of the barrier'))
         declare('stall_timeout_s', 5.0, _describe('diagnostic timeout per tick [s] (wall)'))
         declare('stall_policy', 'wait', _describe('on a stall: wait (hold clock) | abort'))
@@ -77,6 +79,7 @@ class SupervisorNode(Node):
         if not output_dir:
             raise SimdatError('output_dir: parameter is required')
         duration_s = float(self.param('duration_s'))
+        tick_period_s = float(self.param('tick_period_s'))
         return RunConfig(
             scenario_path=Path(scenario), output_dir=Path(output_dir),
             seed=int(self.param('seed')), mode='lockstep',
@@ -85,6 +88,7 @@ class SupervisorNode(Node):
             can_channel=str(self.param('can_channel')),
             can_options=str(self.param('can_options')),
             duration_s=duration_s if duration_s > 0.0 else None,
+            tick_period_s=tick_period_s if tick_period_s > 0.0 else None,
             clients=tuple(self.param('clients')),
             stall_timeout_s=float(self.param('stall_timeout_s')),
             stall_policy=str(self.param('stall_policy'))).validated()

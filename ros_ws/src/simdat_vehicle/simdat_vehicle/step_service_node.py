@@ -102,7 +102,13 @@ def run_client_node(name: str, service_type: Any, state_msg_type: Any,
     """
     rclpy.init(args=args)
     try:
-        node = StepServiceNode(name, service_type, state_msg_type, core_factory, core_params)
+        from simdat_vehicle import async_client_node as asynchronous  # the async baseline
+        if asynchronous.requested_mode(sys.argv if args is None else args) == 'async':
+            node: Any = asynchronous.AsyncClientNode(name, state_msg_type, core_factory,
+                                                     core_params)
+        else:
+            node = StepServiceNode(name, service_type, state_msg_type, core_factory,
+                                   core_params)
     except (VehicleError, *fatal_errors) as err:  # one line, no traceback
         print(f'error: {err}', file=sys.stderr)
         rclpy.try_shutdown()
