@@ -7,11 +7,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import time
 from collections.abc import Callable
-
-import numpy as np
 
 from simdat_vehicle import aeb, brake_hydraulics, drive_cycle, lidar, powertrain, radar
 from simdat_vehicle import scenario_backend

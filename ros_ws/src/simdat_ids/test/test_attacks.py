@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 
 from simdat_ids.attacks import Attacker, parse_attacks
-from simdat_vehicle.e2e import crc8_sae_j1850, e2e_crc
+from simdat_vehicle.e2e import crc8_sae_j1850
 from simdat_vehicle.can_database import VehicleNetwork
 from simdat_vehicle.can_frame import CanFrame
 
