@@ -196,12 +196,15 @@ class AsyncSupervisor:
 
 
 def run_async(node: Node, executor: Executor, config: RunConfig,
-              startup_timeout_s: float) -> RunOutcome:
+              startup_timeout_s: float) -> tuple[RunOutcome, float]:
+    """One async run; returns the outcome and the wall time of the free-running part."""
     supervisor = AsyncSupervisor(node, config)
+    start = time.monotonic()
     try:
         supervisor.wait_for_clients(executor, startup_timeout_s)
         node.get_logger().info('async: all clients found; free-running (no barrier)')
+        start = time.monotonic()  # the summary only; never recorded
         supervisor.run(executor)
     finally:
         outcome = supervisor.finish()
-    return outcome
+    return outcome, time.monotonic() - start

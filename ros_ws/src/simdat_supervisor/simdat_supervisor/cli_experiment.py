@@ -1,9 +1,10 @@
 """`simdat experiment NAME`: one of the paper's experiments, a folder with a table and plots.
 
-causal-invariance (Fig. 2), brake-response (Fig. 3), counterfactual, ids-transfer (VI-B).
+causal-invariance (Fig. 2), brake-response (Fig. 3), counterfactual, ids-transfer (VI-B),
+temporal-gap (Table I).
 ``--n``: causal-invariance: stressed B runs (1); counterfactual: seeds (1); brake-response:
-request levels per shape (5); ids-transfer: seeds per training drive (2). temporal-gap
-(Table I) needs the async graph mode and is not available yet.
+request levels per shape (5); ids-transfer: seeds per training drive (2); temporal-gap: runs
+per mode, async and lockstep (50; ``--duration`` per run, default 10 s; ``--stress``).
 """
 
 from __future__ import annotations

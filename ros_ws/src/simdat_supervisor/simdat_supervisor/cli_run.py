@@ -124,7 +124,7 @@ def run_lockstep(config: RunConfig, domain_id: int, quiet: bool) -> dict[str, An
 
     if config.interconnect == 'live':  # fail here, in one line, before any node starts
         open_bridge(config.can_interface, config.can_channel, config.can_options).close()
-    print(f'lockstep graph on ROS_DOMAIN_ID={domain_id}: supervisor + '
+    print(f'{config.mode} graph on ROS_DOMAIN_ID={domain_id}: supervisor + '
           f'{", ".join(sorted(config.clients))}', file=sys.stderr)
     with LockstepGraph(config, domain_id=domain_id, log=None if quiet else log) as graph:
         graph.start_clients()
@@ -142,8 +142,9 @@ def run_lockstep(config: RunConfig, domain_id: int, quiet: bool) -> dict[str, An
 def print_summary(config: RunConfig, summary: dict[str, Any]) -> None:
     wall_s = summary['wall_s']
     rtf = summary['simulated_s'] / wall_s if wall_s > 0 else float('inf')
-    processes = ('one process per node' if config.mode == 'lockstep'
-                 else 'one process, no DDS')
+    processes = {'lockstep': 'one process per node',
+                 'async': 'one process per node, wall-clock timers, no barrier'}.get(
+                     config.mode, 'one process, no DDS')
     lines = [
         f'run:        {summary["run_dir"]}',
         f'mode:       {config.mode} ({len(config.clients)} clients, {processes}), '
@@ -154,6 +155,9 @@ def print_summary(config: RunConfig, summary: dict[str, Any]) -> None:
         f'RTF:        {rtf:.2f}',
         f'recording:  sha256 {summary["recording_sha256"]}',
     ]
+    if config.mode == 'async':
+        lines.append('            (async: NOT reproducible by design; host timing decides '
+                     'what each step sees)')
     if config.interconnect == 'live':
         lines.insert(2, f'live bus:   {config.can_interface} {config.can_channel} '
                      '(not reproducible by design)')

@@ -147,6 +147,11 @@ class LockstepGraph:
             spec = specs[name]
             params = {'use_sim_time': True, 'scenario': str(self.config.scenario_path),
                       **from_config.get(name, {}), **self.client_params.get(name, {})}
+            params['mode'] = self.config.mode
+            if self.config.mode == 'async':  # free-running cores seed themselves
+                params.update(use_sim_time=False, seed=self.config.seed)
+                if self.config.tick_period_s is not None:
+                    params['tick_period_s'] = float(self.config.tick_period_s)
             self._spawn(name, node_command(spec.package, spec.executable, params))
 
     def start_supervisor(self) -> None:
@@ -157,7 +162,8 @@ class LockstepGraph:
             'stall_timeout_s': config.stall_timeout_s, 'stall_policy': config.stall_policy,
             'interconnect': config.interconnect, 'can_interface': config.can_interface,
             'can_channel': config.can_channel, 'can_options': config.can_options,
-            'use_sim_time': True, **self.supervisor_params}
+            'use_sim_time': config.mode != 'async', 'mode': config.mode,
+            **self.supervisor_params}
         if config.duration_s is not None:
             params['duration_s'] = float(config.duration_s)
         if config.tick_period_s is not None:

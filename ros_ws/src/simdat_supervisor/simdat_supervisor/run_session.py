@@ -23,7 +23,7 @@ from simdat_vehicle.errors import VehicleError
 from simdat_vehicle.scenario import ScenarioConfig, load_scenario
 from simdat_vehicle.scenario_backend import KinematicBackend, ScenarioBackend
 
-MODES = ('lockstep', 'inprocess')
+MODES = ('lockstep', 'inprocess', 'async')
 INTERCONNECTS = ('forensic', 'live')
 NS_PER_S = 1_000_000_000
 
@@ -63,6 +63,8 @@ class RunConfig:
             raise ConfigError(f'stall_timeout_s: {self.stall_timeout_s} must be positive')
         if self.stall_policy not in ('wait', 'abort'):
             raise ConfigError(f'stall_policy: {self.stall_policy!r} is not one of wait, abort')
+        if self.mode == 'async' and self.interconnect != 'forensic':
+            raise ConfigError('mode async: only the forensic interconnect is supported')
         if self.interconnect == 'live' and 'bus' not in self.clients:
             raise ConfigError('interconnect: live needs the bus client (it is the bridge)')
         parse_can_options(self.can_options)

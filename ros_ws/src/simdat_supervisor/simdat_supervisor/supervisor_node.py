@@ -1,5 +1,7 @@
 """`ros2 run simdat_supervisor supervisor`: the clock authority of the lockstep graph.
 
+With ``-p mode:=async`` it runs the wall-clock baseline instead (async_supervisor.py).
+
 It waits for every declared client, then runs REQUEST -> COMPUTE -> COMMIT through the step
 services, publishes /clock and the observer topics at each COMMIT, and records the run.
 """
@@ -17,8 +19,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, qos_profile_system_default
-from rclpy.qos import ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_system_default
 from rosgraph_msgs.msg import Clock
 
 from simdat_msgs.msg import CanFrame as CanFrameMsg
@@ -27,9 +28,11 @@ from simdat_supervisor.clients import DEFAULT_CLIENTS, client_specs
 from simdat_supervisor.errors import SimdatError, StallError
 from simdat_supervisor.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE
 from simdat_supervisor.lockstep import Commit
+from simdat_supervisor.progress import Progress
 from simdat_supervisor.recording import CLOCK_TOPIC, FRAMES_TOPIC, WORLD_TOPIC
 from simdat_supervisor.ros_transport_node import RosTransport
-from simdat_supervisor.run_session import RunConfig, RunOutcome, execute_run, load_run_scenario
+from simdat_supervisor.run_session import (RunConfig, RunOutcome, execute_run, load_run_scenario,
+                                           planned_ticks)
 from simdat_vehicle.msg_conversion import message_class, to_msg
 from simdat_vehicle.scenario import DEFAULT_SCENARIO_PATH
 
@@ -59,6 +62,7 @@ class SupervisorNode(Node):
         declare('stall_policy', 'wait', _describe('on a stall: wait (hold clock) | abort'))
         declare('startup_timeout_s', 0.0, _describe('wait for clients [s]; 0 waits forever'))
         declare('interconnect', 'forensic', _describe('CAN interconnect: forensic | live'))
+        declare('mode', 'lockstep', _describe('lockstep (barrier) | async (wall-clock baseline)'))
         # Live Mode: recorded in run_info; the bus node (its own parameters) opens the bus.
         declare('can_interface', DEFAULT_INTERFACE, _describe('Live Mode: python-can interface'))
         declare('can_channel', DEFAULT_CHANNEL, _describe('Live Mode: python-can channel'))
@@ -82,7 +86,7 @@ class SupervisorNode(Node):
         tick_period_s = float(self.param('tick_period_s'))
         return RunConfig(
             scenario_path=Path(scenario), output_dir=Path(output_dir),
-            seed=int(self.param('seed')), mode='lockstep',
+            seed=int(self.param('seed')), mode=str(self.param('mode')),
             interconnect=str(self.param('interconnect')),
             can_interface=str(self.param('can_interface')),
             can_channel=str(self.param('can_channel')),
@@ -138,17 +142,33 @@ def main(args: list[str] | None = None) -> None:
     try:
         config = node.run_config()
         load_run_scenario(config)  # fail on a bad scenario before waiting for anyone
-        node.add_state_publishers(config)
-        transport = RosTransport(node, executor, client_specs(config.clients),
-                                 config.stall_timeout_s, config.stall_policy)
-        log.info(f'waiting for clients: {", ".join(sorted(config.clients))}')
-        transport.wait_for_services(float(node.param('startup_timeout_s')))
-        log.info('all clients ready; starting tick 0')
-        start = time.monotonic()  # wall time for the summary only; never recorded
-        outcome = execute_run(config, transport, node.publish_commit)
-        wall_s = time.monotonic() - start
-        print(SUMMARY_PREFIX + json.dumps(_summary(outcome, wall_s)), flush=True)
-        log.info(f'committed {outcome.ticks_committed} ticks in {wall_s:.2f} s wall')
+        if config.mode == 'async':  # the baseline without barrier (async_supervisor.py)
+            from simdat_supervisor.async_supervisor import run_async
+            outcome, wall_s = run_async(node, executor, config,
+                                        float(node.param('startup_timeout_s')))
+            print(SUMMARY_PREFIX + json.dumps({**_summary(outcome, wall_s),
+                                               'reproducible': False}), flush=True)
+            log.info(f'async: {outcome.ticks_committed} ticks in {wall_s:.2f} s wall '
+                     '(not reproducible by design)')
+        else:
+            node.add_state_publishers(config)
+            transport = RosTransport(node, executor, client_specs(config.clients),
+                                     config.stall_timeout_s, config.stall_policy)
+            log.info(f'waiting for clients: {", ".join(sorted(config.clients))}')
+            transport.wait_for_services(float(node.param('startup_timeout_s')))
+            log.info('all clients ready; starting tick 0')
+            _, ticks = planned_ticks(config, load_run_scenario(config))
+            progress = Progress(ticks, 'lockstep', sys.stdout)
+
+            def on_commit(commit: Commit) -> None:
+                node.publish_commit(commit)
+                progress.update(commit.world.tick + 1)
+
+            start = time.monotonic()  # wall time for the summary only; never recorded
+            outcome = execute_run(config, transport, on_commit)
+            wall_s = time.monotonic() - start
+            print(SUMMARY_PREFIX + json.dumps(_summary(outcome, wall_s)), flush=True)
+            log.info(f'committed {outcome.ticks_committed} ticks in {wall_s:.2f} s wall')
     except StallError as err:
         log.error(f'error: {err}; recording finalised')
         code = EXIT_STALL

@@ -134,8 +134,9 @@ def load_sweep(path: Path) -> SweepPlan:
         raise _fail(path, 'name', f'{name!r} must be a non-empty word without / or spaces')
     scenario_path = _scenario_path(path, doc['scenario'])
     mode = doc.get('mode', 'inprocess')
-    if mode not in MODES:
-        raise _fail(path, 'mode', f'{mode!r} is not one of {", ".join(MODES)}')
+    sweep_modes = tuple(m for m in MODES if m != 'async')  # a sweep task is deterministic
+    if mode not in sweep_modes:
+        raise _fail(path, 'mode', f'{mode!r} is not one of {", ".join(sweep_modes)}')
     duration_s = doc.get('duration_s')
     if duration_s is not None and (isinstance(duration_s, bool) or not isinstance(
             duration_s, (int, float)) or not math.isfinite(duration_s) or duration_s <= 0):

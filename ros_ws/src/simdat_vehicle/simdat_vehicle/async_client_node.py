@@ -65,6 +65,8 @@ class AsyncClientNode(Node):
         self.declare_parameter('scenario', str(DEFAULT_SCENARIO_PATH), ro)
         self.declare_parameter('seed', 42, ro)
         self.declare_parameter('mode', ASYNC_MODE, ro)
+        self.declare_parameter('tick_period_s', 0.0, ParameterDescriptor(
+            description='timer period [s]; 0 for the scenario\'s', read_only=True))
         kwargs = {}
         for key, (default, text) in (core_params or {}).items():
             self.declare_parameter(key, default, ParameterDescriptor(description=text,
@@ -74,7 +76,8 @@ class AsyncClientNode(Node):
         self.core = core_factory(scenario, **kwargs)
         self._client = SequencedClient(self.core)
         self._seed = int(self.get_parameter('seed').value)
-        self._period_ns = round(scenario.tick_period_s * NS_PER_S)
+        period_s = float(self.get_parameter('tick_period_s').value) or scenario.tick_period_s
+        self._period_ns = round(period_s * NS_PER_S)
         self._rx_ids: frozenset[int] | None = getattr(self.core, 'rx_ids', None)
         self._state_msg_type = state_msg_type
         self._world: WorldState | None = None
