@@ -20,8 +20,10 @@ def domain_id() -> int:
 
 
 def _shm_segments() -> set[str]:
+    """DDS (Fast DDS) segments; Python's own multiprocessing semaphores are its tracker's."""
     shm = Path('/dev/shm')
-    return {p.name for p in shm.iterdir()} if shm.is_dir() else set()
+    return ({p.name for p in shm.iterdir() if 'fastrtps' in p.name} if shm.is_dir()
+            else set())
 
 
 @pytest.fixture

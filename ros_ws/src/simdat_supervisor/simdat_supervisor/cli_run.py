@@ -13,6 +13,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from simdat_ids.demo import DEMO_SCENARIO_PATH
+from simdat_ids.sim_eval import summarize_run
 from simdat_supervisor.bus_client import open_bridge
 from simdat_supervisor.clients import CLIENTS, DEFAULT_CLIENTS, client_specs
 from simdat_supervisor.errors import SimdatError, StallError
@@ -21,10 +23,8 @@ from simdat_supervisor.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE
 from simdat_supervisor.lockstep import Commit, InProcessTransport
 from simdat_supervisor.manifest import read_manifest
 from simdat_supervisor.progress import Progress
-from simdat_supervisor.run_session import (MODES, INTERCONNECTS, RunConfig, client_params,
+from simdat_supervisor.run_session import (INTERCONNECTS, MODES, RunConfig, client_params,
                                            execute_run, load_run_scenario, planned_ticks)
-from simdat_ids.demo import DEMO_SCENARIO_PATH
-from simdat_ids.sim_eval import summarize_run
 from simdat_vehicle.scenario import load_scenario
 
 

@@ -1,0 +1,54 @@
+"""ids-transfer at reduced size: both calibrations always; the ROAD scoring when data exists."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import pytest
+
+from simdat_supervisor import cli_experiment
+from simdat_supervisor.experiments import ids_transfer
+
+ROAD = Path(__file__).resolve().parents[4] / '..' / 'shared' / 'data' / 'road'
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline='', encoding='utf-8') as stream:
+        return list(csv.DictReader(stream))
+
+
+@pytest.fixture(scope='module')
+def result(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp('ids') / 'ids-transfer'
+    parser = argparse.ArgumentParser(prog='simdat')
+    cli_experiment.add_subparser(parser.add_subparsers())
+    args = parser.parse_args(['experiment', 'ids-transfer', '--out', str(out), '--n', '1',
+                              '--duration', '2'])
+    assert int(args.handler(args)) == 0
+    return out
+
+
+def test_calibrations(result: Path) -> None:
+    tol = {r['quantity']: r for r in rows(result / 'tolerances.csv')}
+    late = tol['timing late / period (q99)']
+    assert float(late['baseline']) == 0.0  # perfect timing: no residual at all
+    assert float(late['SimDAT-AV']) >= 0.0
+    assert float(tol['burst max count / expected']['baseline']) == 1.0
+    assert 'no engine' in tol['engine/gear coupling tol (eq. 4)']['transfers_to_ROAD']
+    assert (result / 'model-baseline.json').is_file()
+    assert (result / 'model-SimDAT-AV.json').is_file()
+
+
+def test_road_scores(result: Path) -> None:
+    if not (ROAD / 'metadata.json').is_file():
+        pytest.skip(f'ROAD captures absent: {ROAD.resolve()} (shared data not mounted)')
+    table = rows(result / 'table.csv')
+    variants = {r['variant'] for r in table}
+    assert variants == set(ids_transfer.VARIANTS)
+    assert len(table) == len(ids_transfer.VARIANTS) * len(ids_transfer.CAPTURES) * len(
+        ids_transfer.RULE_SETS)
+    for r in table:
+        assert 0.0 <= float(r['TPR']) <= 1.0 and 0.0 <= float(r['FPR']) <= 1.0
+    assert (result / 'ids_transfer.png').stat().st_size > 0
