@@ -23,6 +23,26 @@ STALL_POLICIES = ('wait', 'abort')
 _SPIN_SLICE_S = 0.05
 
 
+def wait_until_found(node: Node, executor: Executor, missing: Callable[[], list[str]],
+                     timeout_s: float) -> None:
+    """Spin until ``missing()`` is empty, naming what is still missing every 2 s.
+
+    ``timeout_s`` <= 0 waits forever; otherwise a StallError names what never appeared.
+    """
+    start = last_report = time.monotonic()
+    while True:
+        names = missing()
+        if not names:
+            return
+        now = time.monotonic()
+        if timeout_s > 0.0 and now - start > timeout_s:
+            raise StallError(f'clients not found after {timeout_s:.0f} s: {", ".join(names)}')
+        if now - last_report >= 2.0:
+            node.get_logger().info(f'waiting for clients: {", ".join(names)}')
+            last_report = now
+        executor.spin_once(timeout_sec=_SPIN_SLICE_S)
+
+
 def service_class(type_name: str) -> Any:
     """'simdat_msgs/srv/BrakeStep' -> the generated service class."""
     package, _, name = type_name.split('/')
@@ -55,20 +75,7 @@ class RosTransport:
 
     def wait_for_services(self, timeout_s: float) -> None:
         """Block until every declared client serves its step service (any start order)."""
-        start = time.monotonic()
-        last_report = start
-        while True:
-            missing = self.missing_services()
-            if not missing:
-                return
-            now = time.monotonic()
-            if timeout_s > 0.0 and now - start > timeout_s:
-                raise StallError(f'clients not found after {timeout_s:.0f} s: '
-                                 f'{", ".join(missing)}')
-            if now - last_report >= 2.0:
-                self._node.get_logger().info(f'waiting for clients: {", ".join(missing)}')
-                last_report = now
-            self._executor.spin_once(timeout_sec=_SPIN_SLICE_S)
+        wait_until_found(self._node, self._executor, self.missing_services, timeout_s)
 
     def step_all(self, requests: Mapping[str, StepRequest],
                  while_waiting: Callable[[], None] = lambda: None

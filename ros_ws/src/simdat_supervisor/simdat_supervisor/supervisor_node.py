@@ -1,6 +1,6 @@
 """`ros2 run simdat_supervisor supervisor`: the clock authority of the lockstep graph.
 
-With ``-p mode:=async`` it runs the wall-clock baseline instead (async_supervisor.py).
+With ``-p mode:=async`` it runs the wall-clock baseline instead (async_supervisor_node.py).
 
 It waits for every declared client, then runs REQUEST -> COMPUTE -> COMMIT through the step
 services, publishes /clock and the observer topics at each COMMIT, and records the run.
@@ -142,8 +142,8 @@ def main(args: list[str] | None = None) -> None:
     try:
         config = node.run_config()
         load_run_scenario(config)  # fail on a bad scenario before waiting for anyone
-        if config.mode == 'async':  # the baseline without barrier (async_supervisor.py)
-            from simdat_supervisor.async_supervisor import run_async
+        if config.mode == 'async':  # the baseline without barrier (async_supervisor_node.py)
+            from simdat_supervisor.async_supervisor_node import run_async
             outcome, wall_s = run_async(node, executor, config,
                                         float(node.param('startup_timeout_s')))
             print(SUMMARY_PREFIX + json.dumps({**_summary(outcome, wall_s),

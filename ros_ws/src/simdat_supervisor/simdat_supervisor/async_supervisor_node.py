@@ -31,10 +31,11 @@ from rclpy.node import Node
 from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import WorldState as WorldStateMsg
 from simdat_supervisor.clients import client_specs
-from simdat_supervisor.errors import ConfigError, StallError
+from simdat_supervisor.errors import ConfigError
 from simdat_supervisor.forensic_bus import ForensicBus
 from simdat_supervisor.manifest import file_sha256, write_manifest
 from simdat_supervisor.recording import BAG_FOLDER, FRAMES_TOPIC, RunRecorder, run_info
+from simdat_supervisor.ros_transport_node import wait_until_found
 from simdat_supervisor.run_session import (RunConfig, RunOutcome, load_run_scenario,
                                            make_backend, planned_ticks)
 from simdat_vehicle.async_client_node import (ASYNC_RX_TOPIC, ASYNC_TX_TOPIC,
@@ -113,19 +114,13 @@ class AsyncSupervisor:
                 if self.node.count_publishers(spec.state_topic) < 1]
 
     def wait_for_clients(self, executor: Executor, timeout_s: float) -> None:
-        start = last_report = time.monotonic()
-        while True:
-            missing = self.missing_clients()
-            if not missing and self._world_pub.get_subscription_count() >= len(self.specs):
-                return
-            now = time.monotonic()
-            if timeout_s > 0.0 and now - start > timeout_s:
-                raise StallError(f'clients not found after {timeout_s:.0f} s: '
-                                 f'{", ".join(missing) or "world subscribers"}')
-            if now - last_report >= 2.0:
-                self.node.get_logger().info(f'waiting for clients: {", ".join(missing)}')
-                last_report = now
-            executor.spin_once(timeout_sec=_SPIN_SLICE_S)
+        def missing() -> list[str]:
+            names = self.missing_clients()
+            if not names and self._world_pub.get_subscription_count() < len(self.specs):
+                return ['world subscribers']
+            return names
+
+        wait_until_found(self.node, executor, missing, timeout_s)
 
     def start(self) -> None:
         self._world0 = self.backend.step(0, 0.0)
