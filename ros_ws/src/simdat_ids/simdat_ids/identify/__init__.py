@@ -1,0 +1,1 @@
+"""System identification from benign CAN logs (``simdat identify``): vehicle and network."""

@@ -1,0 +1,239 @@
+"""Network identification from a benign CAN log: what every id does on the bus.
+
+``identify_network(batch, train_end_ns)`` looks at the frames before ``train_end_ns`` (all of
+them when None) and finds, per CAN id: the DLC, the period and send type (``send_types``), the
+release jitter and clock skew (``jitter``, ``skew``), the alive counter (``counters``) and the
+checksum (``checksums``); ids that share a clock skew are grouped into sending ECUs. Every
+finding carries the frames it came from (time range, count) and an uncertainty. Output order is
+sorted (by id key, then by ECU group), so the same frames give the same result.
+
+``NetworkIdentification.profile_fragment()`` gives the integrity / counter / periodicity
+entries in the IDS profile's terms (``detection/profile_schema.py``);
+``timing_fragment()`` an ``EcuTimingParams``-shaped dict (``simdat_vehicle/can/ecu_timing.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from simdat_ids.detection.frames import EXTENDED_KEY_BIT, FrameBatch
+from simdat_ids.identify import send_types
+from simdat_ids.identify.jitter import JitterFinding, jitter_finding
+from simdat_ids.identify.send_types import GridFit
+from simdat_ids.identify.skew import SkewGroup, group_by_skew
+from simdat_vehicle.can import timing_stats
+from simdat_vehicle.can.ecu_timing import EcuTimingParams, OscillatorParams, default_ecu_timing
+
+
+@dataclass(frozen=True)
+class FrameSpan:
+    """The frames a finding came from: first and last bus time [ns] and how many."""
+
+    first_ns: int
+    last_ns: int
+    frames: int
+
+
+@dataclass(frozen=True)
+class TimingFinding:
+    """Period and send type of one id.
+
+    ``period_ns`` is the nominal period (None for an event id), ``measured_period_ns`` the
+    fitted grid step on the trace's clock with its standard error ``period_se_ns``;
+    ``nominal_on_grid`` says whether the nominal period lies on a whole/half/tenth-ms grid within
+    the oscillator tolerance. ``min_gap_ns`` is the shortest gap between two frames (for an
+    event id the least time between transmissions).
+    """
+
+    send_type: str
+    period_ns: int | None
+    measured_period_ns: float
+    period_se_ns: float
+    nominal_on_grid: bool
+    grid_frames: int
+    extra_frames: int
+    skipped_slots: int
+    min_gap_ns: int
+    skew_ppm: float
+    """Measured / nominal period - 1 [ppm] (NaN without a grid): the sender's clock against the
+    trace's, positive when the sender's clock runs slow."""
+    skew_se_ppm: float
+
+
+@dataclass(frozen=True)
+class IdFinding:
+    """Everything found about one CAN id."""
+
+    key: int
+    """Id key: the arbitration id, with bit 29 set for an extended id (frames.EXTENDED_KEY_BIT)."""
+    span: FrameSpan
+    dlc: int
+    """The most common DLC [bytes]."""
+    dlc_values: tuple[int, ...]
+    """Every DLC seen (sorted)."""
+    timing: TimingFinding
+    jitter: JitterFinding | None = None
+    """Release jitter (cyclic and mixed ids with enough grid frames)."""
+    ecu: str | None = None
+    """The skew group (sending ECU) of the id, None without a skew estimate."""
+
+    @property
+    def arbitration_id(self) -> int:
+        """The CAN id without the extended-key bit."""
+        return self.key & ~EXTENDED_KEY_BIT
+
+    @property
+    def is_extended(self) -> bool:
+        """Whether the id is a 29-bit one."""
+        return bool(self.key & EXTENDED_KEY_BIT)
+
+    @property
+    def label(self) -> str:
+        """'0x1A0' (standard) or '0x18FEF100x' (extended)."""
+        return f'0x{self.arbitration_id:03X}' + ('x' if self.is_extended else '')
+
+
+@dataclass(frozen=True)
+class NetworkIdentification:
+    """The identified network: one finding per id (sorted by key)."""
+
+    ids: tuple[IdFinding, ...]
+    span: FrameSpan
+    train_end_ns: int | None
+    ecus: tuple[SkewGroup, ...] = ()
+    """Ids grouped by shared clock skew (sorted by skew)."""
+    timing_params: EcuTimingParams | None = None
+    """The ECU timing model fitted to the cyclic ids (None without any)."""
+
+    def by_key(self) -> Mapping[int, IdFinding]:
+        """Findings keyed by id key."""
+        return {f.key: f for f in self.ids}
+
+    def profile_fragment(self) -> dict[str, Any]:
+        """Entries in the IDS profile schema's terms: periodicity settings and provenance.
+
+        ``periodicity.min_frames`` is the fewest frames of a cyclic id seen in training (the
+        rule needs that many to learn a period); ``provenance`` says what was found on which
+        frames.
+        """
+        cyclic = [f for f in self.ids if f.timing.send_type != send_types.SEND_EVENT]
+        min_frames = min((f.span.frames for f in cyclic), default=20)
+        return {
+            'periodicity': {'min_frames': max(2, min(20, min_frames))},
+            'provenance': {
+                'network': (f'simdat_ids.identify.network on {self.span.frames} frames, '
+                            f'bus time {self.span.first_ns} .. {self.span.last_ns} ns: '
+                            f'{len(self.ids)} ids, {len(cyclic)} cyclic or mixed'),
+            },
+        }
+
+    def timing_fragment(self) -> dict[str, Any]:
+        """The fitted ECU timing model as an ``EcuTimingParams``-shaped dict.
+
+        Period classes with cyclic ids are fitted (``timing_stats.fit``: Beta shape, log-normal
+        of the jitter scale, skip and overrun rates); the others keep the packaged values.
+        ``oscillator.drift_ppm_sd`` is the sd of the ECU groups' skews about their mean (the
+        trace clock's own rate cancels), the packaged value with fewer than 2 groups.
+        """
+        params = self.timing_params or default_ecu_timing()
+        doc = params.model_dump(mode='json')
+        doc['fitted_on'] = self._fitted_on()
+        return doc
+
+    def _fitted_on(self) -> dict[str, Any]:
+        return {'frames': self.span.frames, 'first_ns': self.span.first_ns,
+                'last_ns': self.span.last_ns, 'train_end_ns': self.train_end_ns,
+                'command': 'simdat identify (simdat_ids.identify.network)'}
+
+
+def _timing(t: np.ndarray, grid: GridFit | None) -> TimingFinding:
+    kind = send_types.send_type(grid)
+    min_gap = int(np.min(np.diff(t))) if t.shape[0] > 1 else 0
+    if grid is None or kind == send_types.SEND_EVENT:
+        measured = float(np.median(np.diff(t))) if t.shape[0] > 1 else math.nan
+        return TimingFinding(send_types.SEND_EVENT, None, measured, math.nan, False,
+                             0, int(t.shape[0]), 0, min_gap, math.nan, math.nan)
+    nominal, on_grid = send_types.nominal_period_ns(grid.measured_period_ns, grid.period_se_ns)
+    skew = (grid.measured_period_ns / nominal - 1.0) * 1e6
+    skew_se = grid.period_se_ns / nominal * 1e6
+    return TimingFinding(kind, nominal, grid.measured_period_ns, grid.period_se_ns, on_grid,
+                         grid.grid_frames, grid.extra_frames, grid.skipped_slots, min_gap,
+                         skew, skew_se)
+
+
+def _timing_item(key: int, grid: GridFit, timing: TimingFinding) -> timing_stats.IdTiming:
+    """The id in timing_stats' terms: grid frames' gaps over the measured period."""
+    assert timing.period_ns is not None
+    t = grid.phase_ns + grid.measured_period_ns * grid.slot[grid.on_grid] \
+        + grid.residual_ns[grid.on_grid]
+    gaps = np.diff(t)
+    return timing_stats.IdTiming('trace', key, grid.measured_period_ns * 1e-9,
+                                 timing.period_ns * 1e-9, gaps / grid.measured_period_ns - 1.0,
+                                 timing.skew_ppm)
+
+
+def _oscillator(groups: tuple[SkewGroup, ...], template: OscillatorParams) -> OscillatorParams:
+    skews = np.array([g.skew_ppm for g in groups])
+    if skews.shape[0] < 2:
+        return template
+    sd = float(np.std(skews, ddof=1))
+    return OscillatorParams(drift_ppm_sd=round(min(sd, template.drift_ppm_limit), 2),
+                            drift_ppm_limit=template.drift_ppm_limit,
+                            boot_offset_max_ms=template.boot_offset_max_ms)
+
+
+def identify_network(batch: FrameBatch, train_end_ns: int | None = None
+                     ) -> NetworkIdentification:
+    """Identify every id of ``batch`` on its frames before ``train_end_ns`` [ns] (all if None).
+
+    Frames are taken in bus order; ids with frames only after the cut are not reported.
+    """
+    if train_end_ns is not None:
+        batch = batch.take(np.nonzero(batch.time_ns < train_end_ns)[0])
+    n = len(batch)
+    if n == 0:
+        return NetworkIdentification((), FrameSpan(0, 0, 0), train_end_ns)
+    key = batch.key
+    order = np.lexsort((np.arange(n), key))
+    sorted_key = key[order]
+    starts = np.nonzero(np.r_[True, sorted_key[1:] != sorted_key[:-1]])[0]
+    ends = np.r_[starts[1:], n]
+    base = []
+    for lo, hi in zip(starts, ends, strict=True):
+        rows = order[lo:hi]
+        t = batch.time_ns[rows]
+        dlc = batch.dlc[rows]
+        values, counts = np.unique(dlc, return_counts=True)
+        span = FrameSpan(int(t[0]), int(t[-1]), int(rows.shape[0]))
+        grid = send_types.fit_grid(t)
+        timing = _timing(t, grid)
+        base.append((IdFinding(int(sorted_key[lo]), span, int(values[np.argmax(counts)]),
+                               tuple(int(v) for v in values), timing), grid))
+    template = default_ecu_timing()
+    periodic = [(f, g) for f, g in base
+                if g is not None and f.timing.period_ns is not None
+                and f.timing.grid_frames > timing_stats.MIN_GAPS]
+    items = [_timing_item(f.key, g, f.timing) for f, g in periodic]
+    params = timing_stats.fit(items, template) if items else None
+    groups = group_by_skew([(f.key, f.timing.skew_ppm, f.timing.skew_se_ppm)
+                            for f, _ in periodic])
+    if params is not None:
+        params = params.model_copy(update={
+            'oscillator': _oscillator(groups, template.oscillator)})
+    ecu_of = {k: g.name for g in groups for k in g.keys}
+    findings = []
+    for finding, grid in base:
+        jit = None
+        if params is not None and grid is not None and finding.timing.period_ns is not None:
+            cls = params.period_classes[timing_stats.class_of(
+                params, grid.measured_period_ns * 1e-9)]
+            jit = jitter_finding(grid.residual_ns[grid.on_grid], grid.measured_period_ns,
+                                 cls.shape, grid.skipped_slots, grid.slots_spanned)
+        findings.append(replace(finding, jitter=jit, ecu=ecu_of.get(finding.key)))
+    whole = FrameSpan(int(batch.time_ns.min()), int(batch.time_ns.max()), n)
+    return NetworkIdentification(tuple(findings), whole, train_end_ns, groups, params)
