@@ -17,7 +17,7 @@ import cantools
 import numpy as np
 import pytest
 
-from simdat_ids.detection.alerts import RULE_KINEMATIC, RULE_RANGE
+from simdat_ids.detection.alerts import RULE_INTEGRITY, RULE_KINEMATIC
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.ids_client import packaged
@@ -115,5 +115,5 @@ def test_rav4_checksum_mismatch_caught(drive: FrameBatch, profile: Profile) -> N
     data[i, 7] ^= 0x01  # the checksum byte (SPEED.CHECKSUM 63|8 big endian = byte 7)
     bad = FrameBatch(drive.time_ns, drive.arbitration_id, drive.dlc, data, drive.is_extended)
     hits = [a.frame_index for a in _detector(drive, profile).detect(bad)
-            if a.rule == RULE_RANGE and 'checksum' in a.detail]
+            if a.rule == RULE_INTEGRITY and 'checksum' in a.detail]
     assert hits == [i]

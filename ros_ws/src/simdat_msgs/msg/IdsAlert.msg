@@ -7,6 +7,7 @@ uint8 RULE_RANGE=1
 uint8 RULE_BURST=2
 uint8 RULE_KINEMATIC=3
 uint8 RULE_SECOC=4
+uint8 RULE_INTEGRITY=5      # checksum or alive-counter check (profile integrity:)
 uint8 rule                  # RULE_* constant
 uint32 arbitration_id       # CAN id of the offending frame
 float64 residual            # measured value of the rule's test statistic [rule unit]

@@ -13,12 +13,14 @@ RULE_RANGE = 1
 RULE_BURST = 2
 RULE_KINEMATIC = 3
 RULE_SECOC = 4
+RULE_INTEGRITY = 5
 RULE_NAMES = {
     RULE_PERIODICITY: 'periodicity',
     RULE_RANGE: 'range',
     RULE_BURST: 'burst',
     RULE_KINEMATIC: 'kinematic',
     RULE_SECOC: 'secoc',
+    RULE_INTEGRITY: 'integrity',
 }
 SEVERITY_LOW = 0
 SEVERITY_MEDIUM = 1

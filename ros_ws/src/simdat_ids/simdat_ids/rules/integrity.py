@@ -11,14 +11,20 @@ Kinds of checksum (the algorithms opendbc's packers use, re-implemented over num
   before the CRC byte (AUTOSAR E2E profile 1, the simulator's ``can/e2e.py``); counter mod 15.
 
 A counter must advance by one (mod its modulo) from the previous frame of the same id. The
-alerts belong to the range rule (protocol fields of a frame), detail naming the check.
+alerts have their own rule id (``RULE_INTEGRITY``), detail naming the check, so a checksum
+failure is told apart from a value out of its learned range.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from simdat_ids.detection.alerts import RULE_RANGE, SEVERITY_HIGH, AlertBuilder, AlertColumns
+from simdat_ids.detection.alerts import (
+    RULE_INTEGRITY,
+    SEVERITY_HIGH,
+    AlertBuilder,
+    AlertColumns,
+)
 from simdat_ids.detection.frames import EXTENDED_KEY_BIT
 from simdat_ids.detection.profile import IntegrityCheck, Profile
 from simdat_ids.detection.signals import decode_raw
@@ -73,7 +79,7 @@ def expected_checksum(check: IntegrityCheck, data: np.ndarray, dlc: np.ndarray) 
 
 def check(feat: Features, profile: Profile) -> AlertColumns:
     """Checksum and counter alerts of every ``integrity:`` entry of the profile."""
-    out = AlertBuilder(RULE_RANGE)
+    out = AlertBuilder(RULE_INTEGRITY)
     batch = feat.batch
     for chk in profile.integrity:
         rows = np.nonzero((feat.key == chk.frame_key) & (batch.dlc >= chk.length))[0]
