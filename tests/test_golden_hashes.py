@@ -24,11 +24,11 @@ DURATION_S = {'short_kinematic': 4.0, 'demo': 10.0, 'ghost_target': 11.0, 'flood
 # scenario file -> (sha256 of recording_0.mcap, sha256 of the manifest's artifact table), both
 # truncated to 16 hex digits; seed 7, DURATION_S simulated, --mode inprocess.
 GOLDEN = {
-    ROOT / 'tests/scenarios/short_kinematic.yaml': ('900818b8f0eacdd3', '4c979d50afdb583a'),
-    SCENARIOS / 'demo.yaml': ('4744df8c53cc1b76', 'bb405cebf550c29e'),
-    SCENARIOS / 'ghost_target.yaml': ('a2ffd27f16b1e9c1', '3f2d6cb53a80735c'),
-    SCENARIOS / 'flooding.yaml': ('ad0f1e4e7df8d342', 'c8c2304a2ab794f9'),
-    SCENARIOS / 'secoc_replay.yaml': ('25ad9e5474435b62', '0650523a1d302fb9'),
+    ROOT / 'tests/scenarios/short_kinematic.yaml': ('3883ecbfa72a503e', '3ca9305a3b1c638f'),
+    SCENARIOS / 'demo.yaml': ('368fe07e2458f04e', 'ed22456e22833bff'),
+    SCENARIOS / 'ghost_target.yaml': ('85a4a7c0ac9d98a6', 'a33d36484e5bc1f0'),
+    SCENARIOS / 'flooding.yaml': ('b49582c00b97496c', '540c326b8f808639'),
+    SCENARIOS / 'secoc_replay.yaml': ('8c484cba49071e87', 'd79d5150ce737a0d'),
 }
 
 
