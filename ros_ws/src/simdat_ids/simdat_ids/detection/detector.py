@@ -1,10 +1,12 @@
 """The IDS facade: offline vectorised detection and an incremental streaming front end.
 
 Every rule decides about frame i from: the previous frame of each id, the latest value of each
-signal, the frames of the last burst windows and the engine-coupling gear tracker's state. The
-streaming detector therefore keeps just that context (and the tracker state) between ticks and
-runs the offline path on context + new frames, which makes it give the same alerts as one
-offline pass over the whole stream.
+signal, the frames of the last burst window (and the engine-coupling's wheel-acceleration
+window), the engine-coupling gear tracker's state and the clock-offset grid tracker's state.
+The streaming detector keeps just that between ticks: the last frame of every id, the frames
+of the last lookback window and their predecessors (``StreamingDetector`` below), and the two
+trackers' states, so the same rule code over context + new frames gives the alerts of one
+offline pass over the whole stream (tests/test_ids_stream_equality.py).
 """
 
 from __future__ import annotations
@@ -18,14 +20,15 @@ from simdat_ids.detection.frames import FrameBatch, last_index_per_key
 from simdat_ids.detection.model import Model
 from simdat_ids.detection.profile import Profile
 from simdat_ids.rules import burst, clock_offset, integrity, kinematic, periodicity, range_rule
+from simdat_ids.rules.clock_offset import GridAlerts, GridTracker
 from simdat_ids.rules.features import Features
 from simdat_ids.rules.gear_tracker import TrackerState
 from simdat_ids.rules.secoc_rule import SecOcChecker, SecOcContext
 from simdat_vehicle.can.frame import CanFrame
 
-# Context kept by the streaming detector, in burst windows: a frame of the window needs its
-# own predecessor (within one more window) to know whether it is novel.
-CONTEXT_WINDOWS = 3
+# The engine coupling's wheel acceleration looks back max(2 x sample_skew_s, this) [s]
+# (rules/gear_tracker.py engine_events).
+MIN_ACCEL_WINDOW_S = 0.02
 
 
 class Detector:
@@ -47,17 +50,40 @@ class Detector:
         """Alerts of every rule as arrays (the fast path used by evaluation)."""
         return self.detect_columns_stateful(batch, TrackerState(), 0, with_secoc)[0]
 
+    @property
+    def clock_grid(self) -> bool:
+        """Whether periodicity is judged on clock-offset grids (else inter-arrival times)."""
+        return (self.model.clock_offset is not None
+                and self.profile.fit.periodicity == 'clock_offset')
+
     def detect_columns_stateful(
         self, batch: FrameBatch, tracker: TrackerState, first_row: int, with_secoc: bool = True
     ) -> tuple[list[AlertColumns], TrackerState]:
         """As detect_columns, with the gear tracker resumed from ``tracker`` at ``first_row``
-        (rows before it are context already seen); returns the tracker's end state."""
-        feat = Features.of(batch)
+        (rows before it are context already seen); returns the tracker's end state. The
+        clock-offset grids start afresh here (``StreamingDetector`` carries them)."""
+        columns, tracker, _ = self.rule_columns(Features.of(batch), tracker, first_row)
+        checker = self.secoc_checker() if with_secoc else None
+        if checker is not None:
+            columns.append(checker.check(batch))
+        return columns, tracker
+
+    def rule_columns(self, feat: Features, tracker: TrackerState, first_row: int,
+                     grid: GridTracker | None = None, index_offset: int = 0
+                     ) -> tuple[list[AlertColumns], TrackerState, list[GridAlerts]]:
+        """Every rule but SecOC on ``feat`` (rows before ``first_row`` are context already
+        seen): alert columns by row, the gear tracker's end state and, when ``grid`` carries
+        the clock-offset grids, the grid alerts it decided (frames referenced by stream index
+        = row - first_row + ``index_offset``; an earlier frame's alert may come late)."""
         kin, tracker = kinematic.check_stateful(feat, self.model.kinematic, self.profile,
                                                 tracker, first_row)
-        grid = self.model.clock_offset
-        if grid is not None and self.profile.fit.periodicity == 'clock_offset':
-            timing = clock_offset.check(feat, grid)
+        grids: list[GridAlerts] = []
+        if grid is not None:
+            timing, grids = clock_offset.grid_tracker_alerts(grid, feat, first_row,
+                                                             index_offset, finish=False)
+        elif self.clock_grid:
+            assert self.model.clock_offset is not None
+            timing = clock_offset.check(feat, self.model.clock_offset)
         else:
             timing = periodicity.check(feat, self.model.periodicity)
         columns = [
@@ -68,10 +94,7 @@ class Detector:
         ]
         if self.profile.integrity:
             columns.append(integrity.check(feat, self.profile))
-        checker = self.secoc_checker() if with_secoc else None
-        if checker is not None:
-            columns.append(checker.check(batch))
-        return columns, tracker
+        return columns, tracker, grids
 
     def detect(self, batch: FrameBatch) -> list[Alert]:
         """Alerts sorted by (frame index, rule, detail); frame_index indexes ``batch``."""
@@ -79,18 +102,28 @@ class Detector:
 
 
 class StreamingDetector:
-    """Tick-by-tick front end for the lockstep node; frame indices count from the first feed."""
+    """Tick-by-tick front end for the lockstep node; frame indices count from the first feed.
+
+    Each feed runs the rules on the context kept from earlier feeds plus the new frames and
+    returns the alerts of the new frames, plus, with clock-offset periodicity, alerts of
+    earlier frames whose id acquired its grid in a block that has just closed (``flush``
+    closes the last block at the end of a stream).
+    """
 
     def __init__(self, detector: Detector) -> None:
         self.detector = detector
-        self._context = FrameBatch.empty()
+        self._context = FrameBatch.empty()  # times: the monotone envelope (Features.time_ns)
         self._next_index = 0
-        self._context_ns = int(
-            round(CONTEXT_WINDOWS * detector.model.burst.window_s * 1e9)
-        )
+        model, eng = detector.model, detector.profile.engine
+        lookback_s = model.burst.window_s
+        if eng is not None:
+            lookback_s = max(lookback_s, 2 * eng.sample_skew_s, MIN_ACCEL_WINDOW_S)
+        self._lookback_ns = int(round(lookback_s * 1e9)) + 1
         self.tick = -1
         self.last_batch = FrameBatch.empty()
         self._tracker = TrackerState()
+        self._grid = (GridTracker(model.clock_offset) if detector.clock_grid
+                      and model.clock_offset is not None else None)
         # The SecOC verifier is sequential: it sees every frame exactly once, never context.
         self._secoc = detector.secoc_checker()
 
@@ -106,8 +139,9 @@ class StreamingDetector:
             return []
         n_ctx = len(self._context)
         ext = FrameBatch.concat([self._context, batch])
-        columns, self._tracker = self.detector.detect_columns_stateful(
-            ext, self._tracker, n_ctx, with_secoc=False)
+        feat = Features.of(ext)
+        columns, self._tracker, grids = self.detector.rule_columns(
+            feat, self._tracker, n_ctx, self._grid, self._next_index)
         new_cols = []
         for col in columns:
             keep = col.frame_index >= n_ctx
@@ -120,12 +154,42 @@ class StreamingDetector:
         if self._secoc is not None:
             new_cols.append(self._secoc.check(batch))
         alerts = to_alerts(new_cols, batch.time_ns, batch.arbitration_id, self._next_index)
+        if grids:
+            alerts = _merged(alerts, grids)
         self._next_index += len(batch)
-        end_ns = int(np.max(ext.time_ns))
-        recent = np.nonzero(ext.time_ns > end_ns - self._context_ns)[0]
-        keep = np.union1d(last_index_per_key(ext.key), recent)
-        self._context = ext.take(keep)
+        self._context = self._kept(ext, feat)
         return alerts
+
+    def flush(self) -> list[Alert]:
+        """End of the stream: the alerts still waiting for the last clock-offset block."""
+        if self._grid is None:
+            return []
+        return _merged([], [self._grid.finish()])
+
+    def _kept(self, ext: FrameBatch, feat: Features) -> FrameBatch:
+        # The last frame of every id, the frames of the lookback window and their
+        # predecessors (a windowed frame's novelty needs its gap), times as enveloped.
+        t = feat.time_ns
+        recent = np.nonzero(t > int(t[-1]) - self._lookback_ns)[0]
+        before = feat.prev[recent]
+        keep = np.union1d(np.union1d(last_index_per_key(feat.key), recent),
+                          before[before >= 0])
+        kept = ext.take(keep)
+        return FrameBatch(t[keep], kept.arbitration_id, kept.dlc, kept.data, kept.is_extended)
+
+
+def _merged(alerts: list[Alert], grids: list[GridAlerts]) -> list[Alert]:
+    """``alerts`` with the grid tracker's (by stream frame index), sorted as to_alerts does."""
+    out = list(alerts)
+    for grid in grids:
+        cols = grid.columns
+        ref, time_ns, ids = grid.ref.tolist(), grid.time_ns.tolist(), grid.arbitration_id.tolist()
+        for p, r, t, sev, c in zip(cols.frame_index.tolist(), cols.residual.tolist(),
+                                   cols.threshold.tolist(), cols.severity.tolist(),
+                                   cols.detail_code.tolist(), strict=True):
+            out.append(Alert(cols.rule, ids[p], ref[p], time_ns[p], r, t, sev, cols.details[c]))
+    out.sort(key=lambda a: (a.frame_index, a.rule, a.detail))
+    return out
 
 
 class SilenceMonitor:

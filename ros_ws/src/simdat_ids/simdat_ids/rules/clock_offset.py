@@ -23,7 +23,8 @@ jitter), every frame is judged by its offset from the nearest slot of its id's g
 A frame an attacker adds between two genuine ones lands off the grid and is flagged, while the
 genuine frames keep their slots and stay quiet; an ECU running on another clock drifts off the
 grid. Frames of ids never seen in training are flagged as unknown, as the inter-arrival rule
-does. Offline only: the streaming detector keeps the inter-arrival rule.
+does. The grids are tracked by a ``GridTracker``, fed once over a whole log offline and once
+per tick in the loop (same alerts; an acquiring id's frames are judged when its block closes).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from simdat_ids.detection.alerts import (
     AlertBuilder,
     AlertColumns,
 )
+from simdat_ids.detection.frames import last_index_per_key, previous_same_key
 from simdat_ids.detection.profile import Profile
 from simdat_ids.rules.features import Features, codes
 from simdat_ids.rules.periodicity import MIN_TOLERANCE_S
@@ -62,6 +64,53 @@ class ClockOffsetModel:
     one_per_slot: np.ndarray  # per id: training never had two frames within one slot
 
 
+def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.ndarray
+                  ) -> np.ndarray:
+    """One tracking block: offsets [s] of its frames (relative times ``t`` [s], id codes
+    ``c``, all >= 0) from the grids; ``phase`` [s] (per id, NaN = not acquired) is moved to
+    the grids after the block, in place. Ids without a phase acquire it from this block."""
+    k = period_s.shape[0]
+    period = period_s[c]
+    new = np.isnan(phase[c])
+    if new.any():
+        ang = 2 * np.pi * (t[new] / period[new])
+        cs = np.bincount(c[new], np.cos(ang), k)
+        sn = np.bincount(c[new], np.sin(ang), k)
+        got = np.bincount(c[new], None, k) > 0
+        phase[got] = np.arctan2(sn[got], cs[got]) / (2 * np.pi) * period_s[got]
+    r = slot_offsets(t, c, phase, period_s)
+    # The grid follows every frame within a quarter period of it (a schedule that moves
+    # by more than the alert tolerance is followed, not alerted on forever); a frame an
+    # attacker puts at random times has a zero-mean offset there.
+    ok = np.abs(r) <= period / 4
+    total = np.bincount(c[ok], r[ok], k)
+    count = np.bincount(c[ok], None, k)
+    upd = count > 0
+    phase[upd] += total[upd] / count[upd]
+    # Keep the reference slot near the block's end: a period error then never adds up.
+    phase[upd] += period_s[upd] * np.rint((t[-1] - phase[upd]) / period_s[upd])
+    # A block whose frames of an id all missed the grid: the ECU's schedule jumped (a
+    # restart); lock again on the next block.
+    seen = np.bincount(c, None, k) > 0
+    phase[seen & ~upd] = np.nan
+    return r
+
+
+def slot_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.ndarray
+                 ) -> np.ndarray:
+    """Offsets [s] of frames at relative times ``t`` [s] (id codes ``c``) from the nearest
+    slot of their id's grid (``phase`` [s], ``period_s`` [s] per id)."""
+    period = period_s[c]
+    d = t - phase[c]
+    return d - period * np.rint(d / period)
+
+
+def relative_s(time_ns: np.ndarray, base_ns: int) -> np.ndarray:
+    """Times [s] relative to the first checked frame (float seconds keep sub-microsecond
+    precision over days of traffic)."""
+    return (time_ns - base_ns) * 1e-9
+
+
 def grid_offsets(time_ns: np.ndarray, code: np.ndarray, period_s: np.ndarray, block_s: float
                  ) -> np.ndarray:
     """Offset of every frame from its id's tracked grid [s] (NaN where ``code`` < 0).
@@ -75,9 +124,7 @@ def grid_offsets(time_ns: np.ndarray, code: np.ndarray, period_s: np.ndarray, bl
     sel = np.nonzero(code >= 0)[0]
     if sel.shape[0] == 0:
         return out
-    base = int(time_ns[sel[0]])
-    # Relative float seconds keep sub-microsecond precision over days of traffic.
-    rel = (time_ns[sel] - base) * 1e-9
+    rel = relative_s(time_ns[sel], int(time_ns[sel[0]]))
     c_all = code[sel]
     phase = np.full(k, np.nan)
     block = np.floor(rel / block_s).astype(np.int64)
@@ -85,33 +132,7 @@ def grid_offsets(time_ns: np.ndarray, code: np.ndarray, period_s: np.ndarray, bl
     starts = np.concatenate([[0], edges])
     stops = np.concatenate([edges, [sel.shape[0]]])
     for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
-        c = c_all[a:b]
-        t = rel[a:b]
-        period = period_s[c]
-        new = np.isnan(phase[c])
-        if new.any():
-            ang = 2 * np.pi * (t[new] / period[new])
-            cs = np.bincount(c[new], np.cos(ang), k)
-            sn = np.bincount(c[new], np.sin(ang), k)
-            got = np.bincount(c[new], None, k) > 0
-            phase[got] = np.arctan2(sn[got], cs[got]) / (2 * np.pi) * period_s[got]
-        d = t - phase[c]
-        r = d - period * np.rint(d / period)
-        out[sel[a:b]] = r
-        # The grid follows every frame within a quarter period of it (a schedule that moves
-        # by more than the alert tolerance is followed, not alerted on forever); a frame an
-        # attacker puts at random times has a zero-mean offset there.
-        ok = np.abs(r) <= period / 4
-        total = np.bincount(c[ok], r[ok], k)
-        count = np.bincount(c[ok], None, k)
-        upd = count > 0
-        phase[upd] += total[upd] / count[upd]
-        # Keep the reference slot near the block's end: a period error then never adds up.
-        phase[upd] += period_s[upd] * np.rint((t[-1] - phase[upd]) / period_s[upd])
-        # A block whose frames of an id all missed the grid: the ECU's schedule jumped (a
-        # restart); lock again on the next block.
-        seen = np.bincount(c, None, k) > 0
-        phase[seen & ~upd] = np.nan
+        out[sel[a:b]] = block_offsets(rel[a:b], c_all[a:b], phase, period_s)
     return out
 
 
@@ -176,35 +197,178 @@ def calibrate(feat: Features, profile: Profile) -> ClockOffsetModel:
     return ClockOffsetModel(keys, period, early, late, periodic, fit.offset_block_s, one)
 
 
-def check(feat: Features, model: ClockOffsetModel) -> AlertColumns:
-    """Unknown ids, and frames off their id's grid."""
+@dataclass(frozen=True, eq=False)
+class GridAlerts:
+    """Alerts the grid tracker decided: per alerted frame its reference (stream-wide frame
+    index), bus time [ns] and id; ``columns.frame_index`` indexes these three arrays."""
+
+    ref: np.ndarray
+    time_ns: np.ndarray
+    arbitration_id: np.ndarray
+    columns: AlertColumns
+
+
+class GridTracker:
+    """The slot grids of one stream of frames, fed in order: offline one feed over a whole
+    log, in the loop one feed per tick; ``finish`` closes the last block.
+
+    A frame's offset is known when it arrives if its id's grid is locked at the start of its
+    block; an id that acquires its grid in a block (from the whole block's frames) has its
+    frames judged when the block closes, i.e. when the first checked frame of a later block
+    arrives (or at ``finish``). Either way the alerts are those of one pass over the stream.
+    """
+
+    def __init__(self, model: ClockOffsetModel) -> None:
+        self.model = model
+        k = model.keys.shape[0]
+        self._base_ns: int | None = None
+        self._phase = np.full(k, np.nan)
+        self._block: int | None = None  # number of the open block
+        self._open: list[tuple[np.ndarray, np.ndarray]] = []  # its frames: (t [s], code)
+        # Frames of the ids acquiring in the open block: (ref, code, env ns, ns, id).
+        self._waiting: list[tuple[np.ndarray, ...]] = []
+        # The last judged frame of each id: reference, offset [s], envelope time [ns], bus
+        # time [ns], id, whether it was off the grid or alerted as the second in a slot.
+        self._last_ref = np.full(k, -1, np.int64)
+        self._last_r = np.zeros(k)
+        self._last_env = np.zeros(k, np.int64)
+        self._last_ns = np.zeros(k, np.int64)
+        self._last_id = np.zeros(k, np.int64)
+        self._last_off = np.zeros(k, bool)
+        self._last_extra = np.zeros(k, bool)
+
+    def feed(self, ref: np.ndarray, code: np.ndarray, env_ns: np.ndarray, time_ns: np.ndarray,
+             arbitration_id: np.ndarray) -> GridAlerts:
+        """Frames of checked ids in stream order: references, id codes, monotone envelope
+        times [ns] (``Features.time_ns``), bus times [ns] and ids; the alerts now decided."""
+        judged: list[tuple[np.ndarray, ...]] = []
+        if ref.shape[0]:
+            if self._base_ns is None:
+                self._base_ns = int(env_ns[0])
+            rel = relative_s(env_ns, self._base_ns)
+            block = np.floor(rel / self.model.block_s).astype(np.int64)
+            edges = (np.flatnonzero(np.diff(block)) + 1).tolist()
+            for a, b in zip([0, *edges], [*edges, ref.shape[0]], strict=True):
+                if self._block is not None and int(block[a]) != self._block:
+                    judged.extend(self._close())
+                self._block = int(block[a])
+                t, c = rel[a:b], code[a:b]
+                self._open.append((t, c))
+                wait = np.isnan(self._phase[c])
+                if wait.any():
+                    self._waiting.append(tuple(x[a:b][wait] for x in (
+                        ref, code, env_ns, time_ns, arbitration_id)))
+                now = ~wait
+                if now.any():
+                    r = slot_offsets(t[now], c[now], self._phase, self.model.period_s)
+                    judged.append((ref[a:b][now], c[now], r, env_ns[a:b][now],
+                                   time_ns[a:b][now], arbitration_id[a:b][now]))
+        return self._judge(judged)
+
+    def finish(self) -> GridAlerts:
+        """Close the open block (end of the stream): the alerts that waited for it."""
+        return self._judge(self._close())
+
+    def _close(self) -> list[tuple[np.ndarray, ...]]:
+        if not self._open:
+            return []
+        t = np.concatenate([p[0] for p in self._open])
+        c = np.concatenate([p[1] for p in self._open])
+        acquiring = np.isnan(self._phase)[c]
+        r = block_offsets(t, c, self._phase, self.model.period_s)
+        waiting = self._waiting
+        self._open, self._waiting, self._block = [], [], None
+        if not waiting:
+            return []
+        ref, code, env, ns, ids = (np.concatenate([w[i] for w in waiting]) for i in range(5))
+        return [(ref, code, r[acquiring], env, ns, ids)]
+
+    def _judge(self, parts: list[tuple[np.ndarray, ...]]) -> GridAlerts:
+        m = self.model
+        out = AlertBuilder(RULE_PERIODICITY)
+        if not parts:
+            e = np.zeros(0, np.int64)
+            return GridAlerts(e, e, e, out.build())
+        ref, c, r, env, ns, ids = (np.concatenate([p[i] for p in parts]) for i in range(6))
+        if len(parts) > 1:
+            order = np.argsort(ref, kind='stable')
+            ref, c, r, env, ns, ids = (x[order] for x in (ref, c, r, env, ns, ids))
+        n = ref.shape[0]
+        early = np.nonzero(r < -m.early_tol_s[c])[0]
+        late = np.nonzero(r > m.late_tol_s[c])[0]
+        out.add(early, -r[early], m.early_tol_s[c[early]], SEVERITY_MEDIUM,
+                'early vs clock grid [s]')
+        out.add(late, r[late], m.late_tol_s[c[late]], SEVERITY_LOW, 'late vs clock grid [s]')
+        off = np.zeros(n, bool)
+        off[early] = True
+        off[late] = True
+        # Two frames closer than a period less both tolerances cannot both sit on their own
+        # slots: the one farther from the grid is the extra (ids that did this in training
+        # are spared). The previous frame is one of these or the id's last one judged before.
+        prev = previous_same_key(c)
+        carried = (prev < 0) & (self._last_ref[c] >= 0)
+        pc = np.maximum(prev, 0)
+        prev_r = np.where(carried, self._last_r[c], r[pc])
+        prev_env = np.where(carried, self._last_env[c], env[pc])
+        width = m.period_s[c] - m.early_tol_s[c] - m.late_tol_s[c]
+        pair = ((prev >= 0) | carried) & m.one_per_slot[c] & ((env - prev_env) * 1e-9 < width)
+        self_extra = pair & (np.abs(r) >= np.abs(prev_r))
+        prev_extra = pair & ~self_extra
+        extra = self_extra.copy()
+        extra[pc[prev_extra & ~carried]] = True
+        extra &= ~off
+        # An id's frame judged in an earlier feed, alerted now (once, unless off the grid).
+        back = np.unique(c[prev_extra & carried])
+        back = back[~self._last_off[back] & ~self._last_extra[back]]
+        b_ref, b_r = self._last_ref[back], self._last_r[back]
+        b_ns, b_id = self._last_ns[back], self._last_id[back]
+        last = last_index_per_key(c)
+        lc = c[last]
+        self._last_ref[lc] = ref[last]
+        self._last_r[lc] = r[last]
+        self._last_env[lc] = env[last]
+        self._last_ns[lc] = ns[last]
+        self._last_id[lc] = ids[last]
+        self._last_off[lc] = off[last]
+        self._last_extra[lc] = extra[last]
+        rows = np.nonzero(extra)[0]
+        out.add(np.concatenate([rows, n + np.arange(back.shape[0])]),
+                np.abs(np.concatenate([r[rows], b_r])), 0.0, SEVERITY_MEDIUM,
+                'second frame in one clock slot [s]')
+        return GridAlerts(np.concatenate([ref, b_ref]), np.concatenate([ns, b_ns]),
+                          np.concatenate([ids, b_id]), out.build())
+
+
+def grid_tracker_alerts(tracker: GridTracker, feat: Features, first_row: int,
+                        index_offset: int, finish: bool) -> tuple[AlertColumns, list[GridAlerts]]:
+    """Feed rows ``first_row:`` of ``feat`` (stream frame index = row - first_row +
+    ``index_offset``) to ``tracker``: the unknown-id alerts of those rows (by row) and the
+    grid alerts decided now (by reference); ``finish`` closes the last block."""
+    model = tracker.model
     out = AlertBuilder(RULE_PERIODICITY)
-    code = codes(feat.key, model.keys)
+    code = codes(feat.key[first_row:], model.keys)
     unknown = np.nonzero(code < 0)[0]
-    out.add(unknown, np.ones(unknown.shape[0]), 0.0, SEVERITY_HIGH, 'unknown id')
-    checked = np.where((code >= 0) & model.periodic[np.maximum(code, 0)], code, -1)
-    r = grid_offsets(feat.time_ns, checked, model.period_s, model.block_s)
-    cc = np.maximum(checked, 0)
-    early = np.nonzero(r < -model.early_tol_s[cc])[0]
-    late = np.nonzero(r > model.late_tol_s[cc])[0]
-    out.add(early, -r[early], model.early_tol_s[cc[early]], SEVERITY_MEDIUM,
-            'early vs clock grid [s]')
-    out.add(late, r[late], model.late_tol_s[cc[late]], SEVERITY_LOW, 'late vs clock grid [s]')
-    # Two frames closer than a period less both tolerances cannot both sit on their own
-    # slots: the one farther from the grid is the extra (ids that did this in training are
-    # spared).
-    prev = feat.prev
-    width = model.period_s[cc] - model.early_tol_s[cc] - model.late_tol_s[cc]
-    pair = (checked >= 0) & (prev >= 0) & model.one_per_slot[cc]
-    rows = np.nonzero(pair)[0]
-    gap_s = (feat.time_ns[rows] - feat.time_ns[prev[rows]]) * 1e-9
-    rows = rows[gap_s < width[rows]]
-    other = prev[rows]
-    extra = np.where(np.abs(r[rows]) >= np.abs(r[other]), rows, other)
-    extra = np.unique(extra)
-    off = np.zeros(r.shape[0], bool)
-    off[early] = True
-    off[late] = True
-    extra = extra[~off[extra]]
-    out.add(extra, np.abs(r[extra]), 0.0, SEVERITY_MEDIUM, 'second frame in one clock slot [s]')
+    out.add(unknown + first_row, np.ones(unknown.shape[0]), 0.0, SEVERITY_HIGH, 'unknown id')
+    sel = np.nonzero((code >= 0) & model.periodic[np.maximum(code, 0)])[0]
+    rows = sel + first_row
+    batch = feat.batch
+    got = [tracker.feed(sel + index_offset, code[sel], feat.time_ns[rows], batch.time_ns[rows],
+                        batch.arbitration_id[rows].astype(np.int64))]
+    if finish:
+        got.append(tracker.finish())
+    return out.build(), got
+
+
+def check(feat: Features, model: ClockOffsetModel) -> AlertColumns:
+    """Unknown ids, and frames off their id's grid (one pass of a ``GridTracker``)."""
+    unknown, grids = grid_tracker_alerts(GridTracker(model), feat, 0, 0, finish=True)
+    out = AlertBuilder(RULE_PERIODICITY)
+    out.add(unknown.frame_index, unknown.residual, unknown.threshold, SEVERITY_HIGH,
+            'unknown id')
+    for grid in grids:
+        cols = grid.columns
+        for code, detail in enumerate(cols.details):
+            sel = np.nonzero(cols.detail_code == code)[0]
+            out.add(grid.ref[cols.frame_index[sel]], cols.residual[sel], cols.threshold[sel],
+                    int(cols.severity[sel[0]]), detail)
     return out.build()
