@@ -4,8 +4,8 @@ attacker states (rosbag2/recording_0.mcap + manifest.json, as written by ``simda
 from __future__ import annotations
 
 import hashlib
-import io
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -104,10 +104,20 @@ def read_run(path: str | Path) -> SimRun:
     attack_states: list[AttackState] = []
     digest = hashlib.sha256()
     for mcap_path in mcaps:
-        raw = mcap_path.read_bytes()
-        digest.update(raw)
+        # Streamed, never read whole: a 30-min bag is ~200 MB (the RSS jump at a long run's
+        # end, issue 14); the digest is taken over the same bytes in 1 MiB blocks.
         try:
-            reader = make_reader(io.BytesIO(raw))
+            with mcap_path.open('rb') as whole:
+                while block := whole.read(1 << 20):
+                    digest.update(block)
+        except OSError as err:
+            raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
+        try:
+            stream = mcap_path.open('rb')
+        except OSError as err:
+            raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
+        try:
+            reader = make_reader(stream)
             for schema, channel, message in reader.iter_messages(topics=list(_TOPICS)):
                 assert schema is not None  # rosbag2 MCAP: every channel has a schema
                 msg = catalog.deserialize(message.data, schema.name)
@@ -116,7 +126,7 @@ def read_run(path: str | Path) -> SimRun:
                     ids.append(int(msg.arbitration_id))
                     ext.append(bool(msg.is_extended_id))
                     payloads.append(bytes(np.asarray(msg.data, np.uint8).tobytes()))
-                    senders.append(str(msg.sender))
+                    senders.append(sys.intern(str(msg.sender)))  # a handful of ECUs
                     frame_ticks.append(int(msg.tick))
                 elif channel.topic == IDS_TOPIC:
                     alerts = tuple(
@@ -131,6 +141,8 @@ def read_run(path: str | Path) -> SimRun:
                                                      str(msg.suspended_ecu)))
         except (McapError, KeyError, ValueError, EOFError) as err:
             raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
+        finally:
+            stream.close()
     frames = FrameBatch.from_arrays(times, ids, payloads, ext)
     return SimRun(path, seed, period, ticks, _scenario_name(doc), clients, frames,
                   np.array(senders, dtype=object), np.asarray(frame_ticks, np.int64),

@@ -198,9 +198,11 @@ class ScenarioBackend(_TickedBackend):
     """highway-env road, stepped passively at the tick rate."""
 
     def __init__(self, scenario: ScenarioConfig, seed: int) -> None:
-        from highway_env.road.road import Road, RoadNetwork  # heavy import, only when used
+        from highway_env.road.road import RoadNetwork  # heavy import, only when used
         from highway_env.vehicle.behavior import IDMVehicle
         from highway_env.vehicle.kinematics import Vehicle
+
+        from simdat_vehicle.scenario.highway_road import FastRoad
 
         class ScriptedVehicle(IDMVehicle):
             """IDM vehicle whose acceleration a script may override."""
@@ -215,7 +217,7 @@ class ScenarioBackend(_TickedBackend):
         self._scenario = scenario
         super().__init__('highway backend', scenario.tick_period_s)
         env = scenario.environment
-        self.road = Road(
+        self.road = FastRoad(
             network=RoadNetwork.straight_road_network(env.lanes, length=env.road_length_m,
                                                       speed_limit=30.0),
             np_random=component_rng(seed, 'scenario.highway'),

@@ -1,0 +1,110 @@
+"""highway-env's Road with its two quadratic loops vectorised, same decisions bit for bit.
+
+With n vehicles, ``Road.act`` asks ``neighbour_vehicles`` several times per vehicle, and each
+call projects all n vehicles on a lane in Python (n^2 ``local_coordinates`` calls per tick);
+``Road.step`` pre-checks all n^2/2 pairs for collisions one ``np.linalg.norm`` at a time. Both
+dominate the backend from ~10 vehicles on (``bench/models.py``). ``FastRoad`` keeps every
+highway-env model (IDM, MOBIL, kinematics, the exact collision test) and changes only how
+these two loops find their answer:
+
+- ``neighbour_vehicles`` on a straight lane projects all positions at once. The choice it
+  returns is discrete (the nearest vehicle ahead and behind, with highway-env's tie rules: the
+  last of equal fronts, the first of equal rears), and on the axis-aligned straight lanes of
+  ``RoadNetwork.straight_road_network`` the projection is exact (direction (1, 0): no rounding),
+  so the same vehicles are returned. Any other lane type, or connected-lane search, goes to
+  highway-env's own code.
+- ``step`` runs the exact ``handle_collisions`` only on the pairs that pass a vectorised
+  version of its own spherical pre-check, widened by 1 um so rounding can only add pairs; a
+  pair that fails highway-env's pre-check changes nothing, so skipping it is exact.
+
+``tests`` compare both against highway-env's originals on random traffic.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from highway_env.road.lane import StraightLane
+from highway_env.road.road import Road
+from highway_env.vehicle.objects import Landmark
+
+PRECHECK_MARGIN_M = 1e-6
+"""Widening of the collision pre-check [m]: far above rounding, far below any vehicle size."""
+
+
+class FastRoad(Road):
+    """A highway-env Road whose neighbour search and collision pre-check are vectorised."""
+
+    _gathered: tuple[list[Any], np.ndarray, np.ndarray, dict[int, int]] | None = None
+
+    def act(self) -> None:
+        """Every vehicle decides; positions are fixed meanwhile, so they are gathered once."""
+        self._gathered = self._gather()
+        try:
+            super().act()
+        finally:
+            self._gathered = None
+
+    def _gather(self) -> tuple[list[Any], np.ndarray, np.ndarray, dict[int, int]]:
+        """Vehicles then objects, their positions, which are not Landmarks, index by id."""
+        movers = self.vehicles + self.objects
+        positions = np.array([v.position for v in movers], dtype=float).reshape(-1, 2)
+        searchable = np.array([not isinstance(v, Landmark) for v in movers], dtype=bool)
+        return movers, positions, searchable, {id(v): i for i, v in enumerate(movers)}
+
+    def neighbour_vehicles(self, vehicle: Any, lane_index: Any = None) -> tuple[Any, Any]:
+        """The preceding and following vehicles of ``vehicle`` on ``lane_index`` (its own lane
+        by default), as ``Road.neighbour_vehicles`` finds them."""
+        lane_index = lane_index or vehicle.lane_index
+        if not lane_index:
+            return None, None
+        lane = self.network.get_lane(lane_index)
+        if self.neighbour_vehicles_connected_lanes or type(lane) is not StraightLane:
+            return super().neighbour_vehicles(vehicle, lane_index)
+        movers, positions, searchable, index = (
+            self._gathered if self._gathered is not None else self._gather())
+        s = lane.local_coordinates(vehicle.position)[0]
+        start, direction, lateral_dir = lane.start, lane.direction, lane.direction_lateral
+        delta_x = positions[:, 0] - start[0]
+        delta_y = positions[:, 1] - start[1]
+        s_v = delta_x * direction[0] + delta_y * direction[1]
+        lat_v = delta_x * lateral_dir[0] + delta_y * lateral_dir[1]
+        # AbstractLane.on_lane with margin=1 (a StraightLane's width is constant)
+        on = ((np.abs(lat_v) <= lane.width / 2 + 1)
+              & (-lane.VEHICLE_LENGTH <= s_v) & (s_v < lane.length + lane.VEHICLE_LENGTH)
+              & searchable)
+        own = index.get(id(vehicle))
+        if own is not None:
+            on[own] = False
+        v_front = v_rear = None
+        ahead = np.flatnonzero(on & (s_v >= s))
+        if ahead.size:
+            values = s_v[ahead]
+            v_front = movers[int(ahead[np.flatnonzero(values == values.min())[-1]])]
+        behind = np.flatnonzero(on & (s_v < s))
+        if behind.size:
+            values = s_v[behind]
+            v_rear = movers[int(behind[np.flatnonzero(values == values.max())[0]])]
+        return v_front, v_rear
+
+    def step(self, dt: float) -> None:
+        """Road.step: every vehicle moves, then the collisions of every pair, in pair order."""
+        if self.objects:   # highway-env interleaves object collisions per vehicle: its order
+            super().step(dt)
+            return
+        vehicles = self.vehicles
+        for vehicle in vehicles:
+            vehicle.step(dt)
+        n = len(vehicles)
+        if n > 1:
+            positions = np.array([v.position for v in vehicles], dtype=float)
+            half_diag = np.array([v.diagonal for v in vehicles], dtype=float) / 2
+            reach = np.array([v.speed for v in vehicles], dtype=float) * dt
+            gap = np.hypot(positions[:, None, 0] - positions[None, :, 0],
+                           positions[:, None, 1] - positions[None, :, 1])
+            near = gap <= (half_diag[:, None] + half_diag[None, :] + reach[:, None]
+                           + PRECHECK_MARGIN_M)
+            rows, cols = np.nonzero(np.triu(near, k=1))   # row-major: Road.step's pair order
+            for i, j in zip(rows.tolist(), cols.tolist(), strict=True):
+                vehicles[i].handle_collisions(vehicles[j], dt)
