@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from opendbc.car.crc import _gen_crc8_table, mk_crc8_fun
+from opendbc.car.honda.hondacan import honda_checksum as opendbc_honda_checksum
+from opendbc.car.toyota.toyotacan import toyota_checksum as opendbc_toyota_checksum
 
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.identify import send_types
 from simdat_ids.identify.network import NetworkIdentification, identify_network
+from simdat_vehicle.can.e2e import COUNTER_MODULO, e2e_crc
 from simdat_vehicle.can.ecu_timing import EcuTiming, EcuTimingParams, default_ecu_timing
 
 SEED = 7
@@ -135,3 +139,104 @@ def test_mixed_and_event_send_types() -> None:
 def test_empty_batch() -> None:
     result = identify_network(FrameBatch.empty())
     assert result.ids == () and result.span.frames == 0
+
+
+def test_jitter_shape_of_the_period_class(model_traffic, identified) -> None:  # type: ignore[no-untyped-def]
+    params = default_ecu_timing()
+    for f in identified.ids:
+        assert f.jitter is not None
+        if f.span.frames >= 2000:  # a kurtosis needs a few thousand residuals
+            truth = params.period_class(f.timing.period_ns or 0).shape
+            assert abs(f.jitter.shape / truth - 1.0) <= 0.1, (f.label, f.jitter.shape, truth)
+
+
+# --- counters and checksums, on payloads built by the schemes' own implementations ---
+
+def _payload_batch(frame_id: int, payloads: list[bytes], period_ns: int = 10_000_000
+                   ) -> FrameBatch:
+    n = len(payloads)
+    return FrameBatch.from_arrays(np.arange(n, dtype=np.int64) * period_ns, [frame_id] * n,
+                                  payloads)
+
+
+def _signals(rng: np.random.Generator, n: int, width: int) -> np.ndarray:
+    """Slowly varying signal bytes (a random walk), as real payloads are."""
+    walk = np.cumsum(rng.integers(-3, 4, (n, width)), axis=0)
+    return (walk % 256).astype(np.uint8)
+
+
+def test_e2e_profile1_crc_counter_and_data_id() -> None:
+    rng = np.random.Generator(np.random.PCG64(5))
+    body = _signals(rng, 600, 7)
+    payloads = []
+    for k in range(600):
+        data = bytearray(body[k].tobytes()) + b'\0'
+        data[5] = (data[5] & 0xF0) | next_counter_value(k)
+        data[7] = e2e_crc(0x1234, bytes(data[:7]))
+        payloads.append(bytes(data))
+    f = identify_network(_payload_batch(0x120, payloads)).ids[0]
+    assert f.checksum is not None and f.checksum.scheme == 'autosar_e2e_p1'
+    assert f.checksum.byte == 7 and f.checksum.covered == tuple(range(7))
+    assert 0x1234 in f.checksum.data_ids or f.checksum.data_id_count > 16
+    assert f.counter is not None
+    assert (f.counter.start_bit, f.counter.width, f.counter.modulo, f.counter.step) \
+        == (40, 4, 15, 1)
+
+
+def next_counter_value(k: int) -> int:
+    return k % COUNTER_MODULO
+
+
+def test_toyota_and_honda_checksums_as_opendbc_computes_them() -> None:
+    rng = np.random.Generator(np.random.PCG64(6))
+    body = _signals(rng, 400, 8)
+    toyota, honda = [], []
+    for k in range(400):
+        data = bytearray(body[k].tobytes())
+        data[-1] = opendbc_toyota_checksum(0x2C1, None, data)
+        toyota.append(bytes(data))
+        h = bytearray(body[k].tobytes())
+        h[-1] = (h[-1] & 0xC0) | ((k % 4) << 4)
+        h[-1] |= opendbc_honda_checksum(0x1A6, None, h)
+        honda.append(bytes(h))
+    t = identify_network(_payload_batch(0x2C1, toyota)).ids[0]
+    h = identify_network(_payload_batch(0x1A6, honda)).ids[0]
+    assert t.checksum is not None and t.checksum.scheme == 'toyota'
+    assert h.checksum is not None and h.checksum.scheme == 'honda'
+    assert h.counter is not None
+    assert (h.counter.start_bit, h.counter.width, h.counter.modulo) == (60, 2, 4)
+
+
+@pytest.mark.parametrize('poly, init, xor_out, reflected', [
+    (0x2F, 0xFF, 0xFF, False),   # AUTOSAR CRC8H2F
+    (0xD5, 0x00, 0x00, False),   # opendbc's CRC8BODY
+    (0x07, 0x00, 0x55, True),    # an LSB-first one
+])
+def test_crc8_with_a_searched_polynomial(poly: int, init: int, xor_out: int,
+                                         reflected: bool) -> None:
+    rng = np.random.Generator(np.random.PCG64(poly))
+    body = _signals(rng, 300, 7)
+    rev = [int(f'{b:08b}'[::-1], 2) for b in range(256)]
+    fun = mk_crc8_fun(_gen_crc8_table(poly), init, xor_out)
+    payloads = []
+    for k in range(300):
+        data = body[k].tobytes()
+        if reflected:
+            crc = rev[fun(bytes(rev[b] for b in data))]
+        else:
+            crc = fun(data)
+        payloads.append(bytes([crc]) + data)  # CRC in byte 0, over bytes 1..7
+    f = identify_network(_payload_batch(0x300, payloads)).ids[0]
+    assert f.checksum is not None, poly
+    assert (f.checksum.poly, f.checksum.reflected, f.checksum.byte) == (poly, reflected, 0)
+    assert f.checksum.covered == tuple(range(1, 8)) and f.checksum.match == 1.0
+
+
+def test_no_checksum_or_counter_in_plain_signals() -> None:
+    rng = np.random.Generator(np.random.PCG64(8))
+    body = _signals(rng, 500, 8)
+    copies = body.copy()
+    copies[:, 6:8] = copies[:, 0:2]  # equal wheel speeds: a copied byte is no checksum
+    for rows in (body, copies):
+        f = identify_network(_payload_batch(0x400, [r.tobytes() for r in rows])).ids[0]
+        assert f.checksum is None and f.counter is None

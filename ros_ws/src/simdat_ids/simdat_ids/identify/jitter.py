@@ -7,10 +7,11 @@ the fitted grid (``send_types.fit_grid``) a frame's residual is that release del
 arbitration wait) minus its mean. So, per id: the core residuals (within ``K_SIGMA`` robust
 standard deviations of the median) have sd = scale x period x beta_sd(shape), which gives the
 scale once the shape is known; the late residuals beyond the core are overruns; empty slots
-are skips. The shape is fitted per period class, on all ids of the class at once, by the same
-search ``simdat experiment ecu-timing-fit`` uses (``timing_stats.fit``: KS between the model's
-gaps and the real ones), because one id's few hundred residuals cannot tell Beta(0.3, 0.3)
-from Beta(0.4, 0.4).
+are skips. The shape of an id is the one whose kurtosis (3 - 6 / (2 shape + 3)) its residuals
+inside the jitter's support have (``refine``: a fixed point from the period class's shape, which
+``timing_stats.fit`` finds by the search ``simdat experiment ecu-timing-fit`` uses). Where the
+jitter bound is only a few frame times (< ~1 ms at 500 kbit/s), the arbitration wait is of its
+size and the estimate is too wide.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import numpy as np
 
 from simdat_vehicle.can.timing_stats import beta_sd
 
+SHAPE_MIN, SHAPE_MAX = 0.1, 5.0
+REFINE_STEPS = 8
 K_SIGMA = 3.0
 """Core cut in robust sd; a Beta(a, a) core with a <= 3 lies within 1.9 sd of its centre, so
 the cut removes overruns and arbitration outliers, not the jitter itself."""
@@ -33,8 +36,8 @@ class JitterFinding:
     """Release jitter of one cyclic id (model family of ``ecu_timing``).
 
     ``scale`` is the jitter bound as a fraction of the period (``scale_se`` its standard error),
-    given ``shape`` (the Beta shape of the id's period class); ``residual_sd_ns`` the sd of the
-    core residuals [ns]; ``overrun_fraction`` the share of grid frames later than the core;
+    ``shape`` the Beta shape; ``residual_sd_ns`` the sd of the residuals inside the support
+    [ns]; ``overrun_fraction`` the share of grid frames later than the core;
     ``skip_fraction`` the share of empty slots.
     """
 
@@ -73,16 +76,62 @@ def core(residual_ns: np.ndarray) -> Core:
     return Core(sd, kurt, int(c.shape[0]), int(np.sum(r > med + cut)), int(r.shape[0]))
 
 
-def jitter_finding(residual_ns: np.ndarray, period_ns: float, shape: float,
+def _kurtosis(c: np.ndarray) -> float:
+    sd = float(np.std(c))
+    return float(np.mean((c - c.mean()) ** 4) / sd ** 4) if sd > 0 else math.nan
+
+
+def shape_from_kurtosis(kurtosis: float) -> float:
+    """The Beta(a, a) shape with this kurtosis (3 - 6 / (2a + 3)), clipped to [0.1, 5]."""
+    if not kurtosis < 3.0 - 6.0 / 13.0:
+        return SHAPE_MAX
+    return float(np.clip((6.0 / (3.0 - kurtosis) - 3.0) / 2.0, SHAPE_MIN, SHAPE_MAX))
+
+
+def refine(residual_ns: np.ndarray, shape: float) -> tuple[float, np.ndarray]:
+    """(shape, residuals inside the jitter's support) by a fixed point from ``shape``.
+
+    The window starts at the core's lower edge (the grid point: release delays are >= 0) and
+    spans 1.1 x the width sd / beta_sd(shape) implies, never less than the central 95 % of the
+    K_SIGMA core; the shape is then the one whose kurtosis the window's residuals have. Late
+    overruns inside the K_SIGMA core fall outside the window, which a plain sd would count.
+    """
+    r = residual_ns.astype(np.float64)
+    med = float(np.median(r))
+    robust = 1.4826 * float(np.median(np.abs(r - med)))
+    c = r[np.abs(r - med) <= max(K_SIGMA * robust, 1.0)]
+    if c.shape[0] < MIN_CORE:
+        return shape, c
+    lo_cap, hi_cap = (float(x) for x in np.quantile(c, [0.025, 0.975]))
+    edge = float(np.quantile(c, 0.001))
+    window = c
+    for _ in range(REFINE_STEPS):
+        width = float(np.std(window)) / beta_sd(shape)
+        inside = (r >= min(edge - 0.05 * width, lo_cap)) & (r <= max(edge + 1.1 * width, hi_cap))
+        if np.sum(inside) < MIN_CORE:
+            break
+        window = r[inside]
+        new = shape_from_kurtosis(_kurtosis(window))
+        done = abs(new - shape) < 0.005
+        shape = new
+        if done:
+            break
+    return shape, window
+
+
+def jitter_finding(residual_ns: np.ndarray, period_ns: float, class_shape: float,
                    skipped_slots: int, slots: int) -> JitterFinding | None:
-    """The jitter of one id from its grid frames' residuals [ns], period [ns] and the class
-    shape; None with fewer than MIN_CORE core frames."""
+    """The jitter of one id from its grid frames' residuals [ns] and period [ns], starting
+    from its period class's shape; None with fewer than MIN_CORE core frames."""
     c = core(residual_ns)
     if c.frames < MIN_CORE or not period_ns > 0:
         return None
-    scale = c.sd_ns / (period_ns * beta_sd(shape))
+    shape, window = refine(residual_ns, class_shape)
+    sd = float(np.std(window))
+    scale = sd / (period_ns * beta_sd(shape))
     # se of a sample sd: sd sqrt((kurtosis - 1) / (4 n)) (any distribution with a 4th moment).
-    kurt = c.kurtosis if math.isfinite(c.kurtosis) else 3.0
-    se = scale * math.sqrt(max(kurt - 1.0, 0.0) / (4.0 * c.frames))
-    return JitterFinding(shape, scale, se, c.sd_ns, c.late / max(c.total, 1),
-                         skipped_slots / max(slots, 1), c.frames)
+    kurt = _kurtosis(window)
+    kurt = kurt if math.isfinite(kurt) else 3.0
+    se = scale * math.sqrt(max(kurt - 1.0, 0.0) / (4.0 * window.shape[0]))
+    return JitterFinding(round(shape, 3), scale, se, sd, c.late / max(c.total, 1),
+                         skipped_slots / max(slots, 1), int(window.shape[0]))

@@ -23,6 +23,8 @@ import numpy as np
 
 from simdat_ids.detection.frames import EXTENDED_KEY_BIT, FrameBatch
 from simdat_ids.identify import send_types
+from simdat_ids.identify.checksums import ChecksumFinding, find_checksum
+from simdat_ids.identify.counters import CounterFinding, find_counter
 from simdat_ids.identify.jitter import JitterFinding, jitter_finding
 from simdat_ids.identify.send_types import GridFit
 from simdat_ids.identify.skew import SkewGroup, group_by_skew
@@ -81,6 +83,8 @@ class IdFinding:
     """Release jitter (cyclic and mixed ids with enough grid frames)."""
     ecu: str | None = None
     """The skew group (sending ECU) of the id, None without a skew estimate."""
+    counter: CounterFinding | None = None
+    checksum: ChecksumFinding | None = None
 
     @property
     def arbitration_id(self) -> int:
@@ -151,6 +155,11 @@ class NetworkIdentification:
                 'command': 'simdat identify (simdat_ids.identify.network)'}
 
 
+SIM_MESSAGES_PER_ID = 2
+"""Size of timing_stats.fit's simulated search per real id (ecu-timing-fit uses 8: it fits
+the packaged file once; here it runs on every log, and 2 keeps it to about a second on ROAD)."""
+
+
 def _timing(t: np.ndarray, grid: GridFit | None) -> TimingFinding:
     kind = send_types.send_type(grid)
     min_gap = int(np.min(np.diff(t))) if t.shape[0] > 1 else 0
@@ -177,6 +186,17 @@ def _timing_item(key: int, grid: GridFit, timing: TimingFinding) -> timing_stats
                                  timing.skew_ppm)
 
 
+def _slots(grid: GridFit | None, same: np.ndarray) -> np.ndarray:
+    """Grid slots between consecutive kept frames (1 where either is off the grid)."""
+    n = int(np.sum(same))
+    if grid is None or n < 2:
+        return np.ones(max(n - 1, 0), np.int64)
+    slot = grid.slot[same]
+    step = np.diff(slot)
+    ok = (slot[1:] >= 0) & (slot[:-1] >= 0) & (step >= 1)
+    return np.where(ok, step, 1).astype(np.int64)
+
+
 def _oscillator(groups: tuple[SkewGroup, ...], template: OscillatorParams) -> OscillatorParams:
     skews = np.array([g.skew_ppm for g in groups])
     if skews.shape[0] < 2:
@@ -185,6 +205,24 @@ def _oscillator(groups: tuple[SkewGroup, ...], template: OscillatorParams) -> Os
     return OscillatorParams(drift_ppm_sd=round(min(sd, template.drift_ppm_limit), 2),
                             drift_ppm_limit=template.drift_ppm_limit,
                             boot_offset_max_ms=template.boot_offset_max_ms)
+
+
+def _per_id_classes(params: EcuTimingParams, findings: list[IdFinding]) -> EcuTimingParams:
+    """Each fitted class's shape and scale log-normal from its ids' own jitter findings
+    (median shape, mean and sd of ln scale); skips and overruns stay timing_stats.fit's."""
+    classes = []
+    for k, old in enumerate(params.period_classes):
+        members = [f.jitter for f in findings if f.jitter is not None
+                   and timing_stats.class_of(params, f.timing.measured_period_ns * 1e-9) == k]
+        if not members:
+            classes.append(old)
+            continue
+        logs = np.log([max(j.scale, 1e-9) for j in members])
+        classes.append(old.model_copy(update={
+            'shape': round(float(np.median([j.shape for j in members])), 3),
+            'scale_log_mean': round(min(float(np.mean(logs)), 0.0), 4),
+            'scale_log_sd': round(float(np.std(logs)), 4)}))
+    return params.model_copy(update={'period_classes': tuple(classes)})
 
 
 def identify_network(batch: FrameBatch, train_end_ns: int | None = None
@@ -212,14 +250,22 @@ def identify_network(batch: FrameBatch, train_end_ns: int | None = None
         span = FrameSpan(int(t[0]), int(t[-1]), int(rows.shape[0]))
         grid = send_types.fit_grid(t)
         timing = _timing(t, grid)
-        base.append((IdFinding(int(sorted_key[lo]), span, int(values[np.argmax(counts)]),
-                               tuple(int(v) for v in values), timing), grid))
+        dlc_mode = int(values[np.argmax(counts)])
+        same = dlc == dlc_mode
+        data = batch.data[rows[same]]
+        checksum = find_checksum(int(sorted_key[lo]), data, dlc_mode)
+        counter = find_counter(data, dlc_mode, _slots(grid, same),
+                               checksum.bits if checksum is not None else None)
+        base.append((IdFinding(int(sorted_key[lo]), span, dlc_mode,
+                               tuple(int(v) for v in values), timing, counter=counter,
+                               checksum=checksum), grid))
     template = default_ecu_timing()
     periodic = [(f, g) for f, g in base
                 if g is not None and f.timing.period_ns is not None
                 and f.timing.grid_frames > timing_stats.MIN_GAPS]
     items = [_timing_item(f.key, g, f.timing) for f, g in periodic]
-    params = timing_stats.fit(items, template) if items else None
+    params = (timing_stats.fit(items, template, sim_messages_per_id=SIM_MESSAGES_PER_ID)
+              if items else None)
     groups = group_by_skew([(f.key, f.timing.skew_ppm, f.timing.skew_se_ppm)
                             for f, _ in periodic])
     if params is not None:
@@ -235,5 +281,7 @@ def identify_network(batch: FrameBatch, train_end_ns: int | None = None
             jit = jitter_finding(grid.residual_ns[grid.on_grid], grid.measured_period_ns,
                                  cls.shape, grid.skipped_slots, grid.slots_spanned)
         findings.append(replace(finding, jitter=jit, ecu=ecu_of.get(finding.key)))
+    if params is not None:
+        params = _per_id_classes(params, findings)
     whole = FrameSpan(int(batch.time_ns.min()), int(batch.time_ns.max()), n)
     return NetworkIdentification(tuple(findings), whole, train_end_ns, groups, params)

@@ -38,9 +38,11 @@ MIXED_MIN_EXTRA_FRACTION = 0.001
 """Extra frames needed for *mixed*: at least 3 and 0.1 % of the frames (a lone duplicate on a
 real bus is not a send type)."""
 NOMINAL_GRIDS_NS = (1_000_000, 500_000, 100_000, 50_000, 10_000)
-NOMINAL_TOLERANCE_PPM = 200.0
-"""Measured period within this of a nominal one: twice the oscillator limit of the packaged
-ECU timing model (100 ppm; crystals are specified to tens of ppm, see config/ecu_timing.yaml)."""
+NOMINAL_TOLERANCE_PPM = 1000.0
+"""Measured period within this of a nominal one: ten times the oscillator limit of the
+packaged ECU timing model (100 ppm; crystals are specified to tens of ppm, see
+config/ecu_timing.yaml), because the trace is stamped by a logger's clock, which may be off by
+as much again (ROAD's benign starts hold a group of ids at -215 ppm against their logger)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -145,7 +145,8 @@ def _split(members: list[IdTiming], k_sigma: float) -> tuple[np.ndarray, np.ndar
     return np.array(sds), outliers, int(outliers.shape[0])
 
 
-def fit(items: list[IdTiming], template: EcuTimingParams, seed: int = 0) -> EcuTimingParams:
+def fit(items: list[IdTiming], template: EcuTimingParams, seed: int = 0,
+        sim_messages_per_id: int = 8) -> EcuTimingParams:
     """Fit every period class and the oscillator spread of ``template`` to ``items``.
 
     Per class, for each outlier cut (K_SIGMAS robust sd of an id's gaps): the late gaps beyond
@@ -155,7 +156,8 @@ def fit(items: list[IdTiming], template: EcuTimingParams, seed: int = 0) -> EcuT
     the ids. The (cut, Beta shape) pair whose simulated pooled gaps are nearest (KS) to the real
     ones wins. Skips: the fraction of gaps of about two periods. Drift sd: robust sd of the
     relative skews. Classes without a periodic id keep the template's values. ``seed`` only
-    drives the simulated search.
+    drives the simulated search; ``sim_messages_per_id`` sets its size (simulated messages per
+    real id, 400 instances each; fewer is faster and coarser).
     """
     rng = np.random.Generator(np.random.PCG64(seed))
     classes = []
@@ -176,7 +178,8 @@ def fit(items: list[IdTiming], template: EcuTimingParams, seed: int = 0) -> EcuT
             for shape in SHAPES:
                 logs = np.log(sds / (math.sqrt(2.0) * beta_sd(shape)))
                 mean, sd = min(float(np.mean(logs)), 0.0), float(np.std(logs))
-                sim = simulate_gaps(shape, mean, sd, template.max_scale, 8 * len(members),
+                sim = simulate_gaps(shape, mean, sd, template.max_scale,
+                                    sim_messages_per_id * len(members),
                                     400, rng, p_over, over_max)
                 ks = ks_statistic(sim, real)
                 if best is None or ks < best[0]:
