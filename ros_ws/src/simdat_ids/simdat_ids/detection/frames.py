@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,12 +35,33 @@ class FrameBatch:
     def __len__(self) -> int:
         return int(self.time_ns.shape[0])
 
-    @property
+    @cached_property
     def key(self) -> np.ndarray:
-        """int64 id key that separates standard from extended ids."""
-        return self.arbitration_id.astype(np.int64) | (
+        """int64 id key that separates standard from extended ids (computed once, read-only:
+        a batch's arrays are not changed after it is made)."""
+        key = self.arbitration_id.astype(np.int64) | (
             self.is_extended.astype(np.int64) * EXTENDED_KEY_BIT
         )
+        key.setflags(write=False)
+        return key
+
+    @cached_property
+    def _rows_by_key(self) -> dict[int, np.ndarray]:
+        key = self.key
+        order = np.argsort(key, kind='stable')
+        keys, starts = np.unique(key[order], return_index=True)
+        parts = np.split(order, starts[1:]) if keys.shape[0] else []
+        return dict(zip(keys.tolist(), parts, strict=True))
+
+    def rows_of_key(self, key: int) -> np.ndarray:
+        """Rows (ascending) of the frames with id key ``key`` (do not modify)."""
+        rows = self._rows_by_key.get(int(key))
+        return rows if rows is not None else np.zeros(0, np.int64)
+
+    @cached_property
+    def derived(self) -> dict[Any, Any]:
+        """Memo of arrays derived from this batch (decoded signals; see signals.decode)."""
+        return {}
 
     def take(self, index: np.ndarray | slice) -> FrameBatch:
         """The frames at index (rows or a slice) as a new batch."""

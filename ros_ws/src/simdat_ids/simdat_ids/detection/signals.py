@@ -75,7 +75,19 @@ def decode_raw(data: np.ndarray, spec: SignalSpec) -> np.ndarray:
 
 
 def decode(batch: FrameBatch, spec: SignalSpec) -> tuple[np.ndarray, np.ndarray]:
-    """Frame indices carrying ``spec`` and the physical values there (unit of the spec)."""
-    rows = np.nonzero((batch.key == spec.frame_key) & (batch.dlc >= spec.bytes_needed))[0]
-    raw = decode_raw(batch.data[rows], spec)
-    return rows, raw * spec.scale + spec.offset
+    """Frame indices carrying ``spec`` and the physical values there (unit of the spec).
+
+    Decoded once per batch and signal (every rule reads the same signals; the arrays
+    returned are read-only)."""
+    memo = batch.derived
+    # Keyed by identity (hashing the spec's fields costs more than decoding a few rows); the
+    # spec kept in the entry makes a recycled id miss instead of hit.
+    got = memo.get(id(spec))
+    if got is None or got[0] is not spec:
+        rows = batch.rows_of_key(spec.frame_key)
+        rows = rows[batch.dlc[rows] >= spec.bytes_needed]
+        values = decode_raw(batch.data[rows], spec) * spec.scale + spec.offset
+        rows.setflags(write=False)
+        values.setflags(write=False)
+        got = memo[id(spec)] = (spec, rows, values)
+    return got[1], got[2]

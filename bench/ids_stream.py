@@ -1,0 +1,142 @@
+"""Cost of the in-loop (streaming) IDS per frame and per tick (issue 14 target: <= 20 us/frame).
+
+Two workloads, each fed tick by tick to a fresh ``StreamingDetector`` (frames are prepared
+first, outside the timing; SecOC verification included where the run has it):
+
+- sim: the frames the IDS client was handed per tick in an in-process run of a scenario
+  (default: the demo drive, 30 s), with the scenario's profile and model (simdat_profile.yaml,
+  sim_model.json);
+- road: each shared ROAD capture cut into 20 ms slices, with road_profile.yaml and the
+  shipped road_model.json (clock-offset periodicity); skipped when /work/shared/data is absent.
+
+Best of ``--repeats`` passes, wall time and (the machine is shared) CPU time of this process;
+us/tick counts ticks that delivered frames. Prints a table and, with ``--json``, one JSON line.
+Run: bash -c '. tools/env.sh && python bench/ids_stream.py [--json] [--scenario F]'
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from simdat_ids.detection.detector import Detector, StreamingDetector
+from simdat_ids.detection.frames import FrameBatch
+from simdat_ids.detection.ids_client import IdsClient
+from simdat_ids.detection.ids_state import IdsState
+from simdat_ids.detection.model import Model
+from simdat_ids.detection.profile import load_profile
+from simdat_ids.evaluation.log_reader import read_log
+from simdat_supervisor.lockstep.engine import InProcessTransport
+from simdat_supervisor.run.clients import client_specs, default_clients
+from simdat_supervisor.run.session import RunConfig, execute_run, load_run_scenario
+from simdat_vehicle.protocol.step import StepRequest, StepResult
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config'
+TICK_NS = 20_000_000
+
+
+def _road() -> Path:
+    for parent in (ROOT, *ROOT.parents):
+        if (parent / '..' / 'shared' / 'data' / 'road' / 'metadata.json').is_file():
+            return parent / '..' / 'shared' / 'data' / 'road'
+    return ROOT / '..' / 'shared' / 'data' / 'road'
+
+
+class _Tap:
+    """The IDS client of the run, keeping the frames it was handed per tick."""
+
+    def __init__(self, client: IdsClient) -> None:
+        self.client = client
+        self.batches: list[FrameBatch] = []
+
+    def step(self, request: StepRequest) -> StepResult[IdsState]:
+        self.batches.append(FrameBatch.from_frames(request.rx_frames))
+        return self.client.step(request)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.client, name)
+
+
+def sim_ticks(scenario: Path) -> tuple[Detector, list[FrameBatch]]:
+    """The IDS client's detector and its per-tick frames from an in-process run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        config = RunConfig(scenario_path=scenario, output_dir=Path(tmp) / 'run', seed=7,
+                           mode='inprocess')
+        config = replace(config, clients=default_clients(load_run_scenario(config)))
+        config = config.validated()
+        loaded = load_run_scenario(config)
+        cores: dict[str, Any] = {s.name: s.factory(loaded) for s in client_specs(config.clients)}
+        tap = _Tap(cores['ids'])
+        cores['ids'] = tap
+        execute_run(config, InProcessTransport(cores))
+    return tap.client.detector, tap.batches
+
+
+def road_ticks(log: Path) -> list[FrameBatch]:
+    """A capture cut into consecutive 20 ms slices of its own time."""
+    batch, _ = read_log(log)
+    t = batch.time_ns - batch.time_ns[0]
+    edges = np.searchsorted(t, np.arange(0, int(t[-1]) + TICK_NS, TICK_NS), side='left')
+    edges = np.append(edges, len(batch))
+    return [batch.take(slice(int(a), int(b))) for a, b in zip(edges[:-1], edges[1:],
+                                                              strict=True)]
+
+
+def measure(detector: Detector, ticks: list[FrameBatch], repeats: int) -> dict[str, float]:
+    """Best-of-``repeats`` cost of feeding ``ticks`` to a fresh streaming detector."""
+    frames = sum(len(b) for b in ticks)
+    best = cpu = float('inf')
+    for _ in range(repeats):
+        # A fresh detector per pass (the SecOC verifier remembers freshness values).
+        stream = StreamingDetector(Detector(detector.profile, detector.model, detector.secoc))
+        t0, c0 = time.perf_counter(), time.process_time()
+        for batch in ticks:
+            stream.feed_batch(batch)
+        best = min(best, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    busy = max(sum(1 for b in ticks if len(b)), 1)
+    return {'frames': frames, 'ticks': len(ticks), 'frames_per_tick': frames / busy,
+            'us_per_frame': best / frames * 1e6, 'us_per_tick': best / busy * 1e6,
+            'cpu_us_per_frame': cpu / frames * 1e6}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--scenario', type=Path, default=CONFIG / 'scenarios' / 'demo.yaml')
+    parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--json', action='store_true', help='also print one JSON line')
+    args = parser.parse_args(argv)
+    rows: dict[str, dict[str, float]] = {}
+    detector, ticks = sim_ticks(args.scenario)
+    rows[f'sim:{args.scenario.stem}'] = measure(detector, ticks, args.repeats)
+    road = _road()
+    if (road / 'metadata.json').is_file():
+        road_detector = Detector(load_profile(CONFIG / 'road_profile.yaml'),
+                                 Model.load(CONFIG / 'road_model.json'))
+        for log in sorted(road.glob('*_attack_1.log')):
+            rows[f'road:{log.stem}'] = measure(road_detector, road_ticks(log), args.repeats)
+    else:
+        print(f'ROAD data not found at {road}; sim only')
+    print(f'{"workload":<36} {"frames":>7} {"ticks":>6} {"frames/tick":>11} {"us/frame":>9}'
+          f' {"us/tick":>9} {"cpu us/frame":>12}')
+    for name, r in rows.items():
+        print(f'{name:<36} {r["frames"]:>7} {r["ticks"]:>6} {r["frames_per_tick"]:>11.1f}'
+              f' {r["us_per_frame"]:>9.1f} {r["us_per_tick"]:>9.1f}'
+              f' {r["cpu_us_per_frame"]:>12.1f}')
+    if args.json:
+        print(json.dumps({'bench': 'ids_stream', 'repeats': args.repeats, 'workloads': rows},
+                         sort_keys=True))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
