@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -117,19 +118,43 @@ def offline_alerts(run: SimRun, profile: Profile, model: Model, secoc_key: bytes
     return tuple(to_ids_alert(a, int(ticks[a.frame_index])) for a in alerts)
 
 
+def _frame_finder(time_ns: np.ndarray, arbitration_id: np.ndarray
+                  ) -> Callable[[int, int], int | None]:
+    """index(bus time [ns], id) -> the last frame with both, or None.
+
+    Sorted columns and binary search instead of a dict of ~900 000 tuples (a 30-min run):
+    the same answers at a few MB instead of ~180 MB.
+    """
+    t = time_ns.astype(np.int64, copy=False)
+    ids = arbitration_id.astype(np.int64)
+    order = np.lexsort((np.arange(len(t)), ids, t))
+    t_sorted, ids_sorted = t[order], ids[order]
+
+    def find(bus_time_ns: int, can_id: int) -> int | None:
+        lo = int(np.searchsorted(t_sorted, bus_time_ns, 'left'))
+        hi = int(np.searchsorted(t_sorted, bus_time_ns, 'right'))
+        if lo == hi:
+            return None
+        same_time = ids_sorted[lo:hi]
+        first = int(np.searchsorted(same_time, can_id, 'left'))
+        last = int(np.searchsorted(same_time, can_id, 'right'))
+        return int(order[lo + last - 1]) if last > first else None
+
+    return find
+
+
 def summarize(run: SimRun, alerts: tuple[IdsAlert, ...], source: str,
               scored_until_ns: int | None = None) -> DetectionSummary:
     """Per-frame figures of the alerts against the run's ground truth, per attack and rule."""
     frames = run.frames
     n = len(frames)
-    index = {(int(t), int(i)): k for k, (t, i) in enumerate(
-        zip(frames.time_ns.tolist(), frames.arbitration_id.tolist(), strict=True))}
+    find = _frame_finder(frames.time_ns, frames.arbitration_id)
     rule_ids = sorted(RULE_NAMES)
     hit = np.zeros((len(rule_ids), n), bool)
     frame_alerts: list[IdsAlert] = []
     loose: list[IdsAlert] = []  # alerts about no frame (frames missing)
     for a in alerts:
-        k = index.get((a.bus_time_ns, a.arbitration_id))
+        k = find(a.bus_time_ns, a.arbitration_id)
         if k is None:
             loose.append(a)
         else:

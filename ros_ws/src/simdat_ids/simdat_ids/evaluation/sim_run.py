@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -94,12 +95,14 @@ def read_run(path: str | Path) -> SimRun:
     if not mcaps:
         raise RunFileError(f'{path}: no rosbag2/*.mcap recording')
     catalog = MessageCatalog()
-    times: list[int] = []
-    ids: list[int] = []
-    ext: list[bool] = []
-    payloads: list[bytes] = []
+    # Typed columns, not lists of Python objects: a 30-min run has ~900 000 frames.
+    times = array('q')
+    ids = array('I')
+    ext = array('B')
+    dlcs = array('B')
+    payloads = bytearray()   # 8 bytes per frame, zero beyond the DLC (FrameBatch's layout)
     senders: list[str] = []
-    frame_ticks: list[int] = []
+    frame_ticks = array('q')
     ids_states: list[tuple[int, int, tuple[IdsAlert, ...]]] = []
     attack_states: list[AttackState] = []
     digest = hashlib.sha256()
@@ -125,7 +128,11 @@ def read_run(path: str | Path) -> SimRun:
                     times.append(int(msg.bus_time_ns))
                     ids.append(int(msg.arbitration_id))
                     ext.append(bool(msg.is_extended_id))
-                    payloads.append(bytes(np.asarray(msg.data, np.uint8).tobytes()))
+                    data = np.asarray(msg.data, np.uint8).tobytes()
+                    if len(data) > 8:
+                        raise ValueError(f'a CAN frame with {len(data)} data bytes (> 8)')
+                    dlcs.append(len(data))
+                    payloads += data.ljust(8, b'\0')
                     senders.append(sys.intern(str(msg.sender)))  # a handful of ECUs
                     frame_ticks.append(int(msg.tick))
                 elif channel.topic == IDS_TOPIC:
@@ -143,7 +150,10 @@ def read_run(path: str | Path) -> SimRun:
             raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
         finally:
             stream.close()
-    frames = FrameBatch.from_arrays(times, ids, payloads, ext)
+    frames = FrameBatch.from_arrays(
+        np.frombuffer(times, np.int64), np.frombuffer(ids, np.uint32),
+        np.frombuffer(bytes(payloads), np.uint8).reshape(-1, 8),
+        np.frombuffer(ext, np.uint8).astype(bool), np.frombuffer(dlcs, np.uint8))
     return SimRun(path, seed, period, ticks, _scenario_name(doc), clients, frames,
-                  np.array(senders, dtype=object), np.asarray(frame_ticks, np.int64),
+                  np.array(senders, dtype=object), np.frombuffer(frame_ticks, np.int64).copy(),
                   tuple(ids_states), tuple(attack_states), digest.hexdigest())
