@@ -1,11 +1,15 @@
 """Cost per 20 ms tick of each vehicle model and scenario backend (prints, never asserts).
 
-    PYTHONPATH=ros_ws/src/simdat_vehicle python bench/models.py [--ticks N]
+    . tools/env.sh && python bench/models.py [--ticks N] [--highway-only]
+
+highway-env rows: the backend's FastRoad, highway-env's own Road, and env.step, at 5, 10, 20
+and 50 vehicles; a ``--json``-style line at the end.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from collections.abc import Callable
 
@@ -15,27 +19,37 @@ from simdat_vehicle.powertrain import drive_cycle
 from simdat_vehicle.powertrain import model as powertrain
 from simdat_vehicle.protocol.step import component_rng
 from simdat_vehicle.scenario import backend as scenario_backend
-from simdat_vehicle.scenario.config import load_scenario
+from simdat_vehicle.scenario.config import ScenarioConfig, load_scenario
 from simdat_vehicle.sensor import aeb, lidar, radar
 from simdat_vehicle.vehicle_params import load_vehicle_params
 
 DT = 0.02
+HIGHWAY_VEHICLES = (5, 10, 20, 50)
+"""Vehicles on the road, ego and lead included (issue 14's growth points)."""
 
 
-def _time(label: str, ticks: int, body: Callable[[int], None]) -> None:
+def _time(label: str, ticks: int, body: Callable[[int], None]) -> float:
     body(0)  # warm-up (tick 0), then ticks 1..N
     start = time.perf_counter()
     for k in range(1, ticks + 1):
         body(k)
     cost_us = (time.perf_counter() - start) / ticks * 1e6
     print(f'{label:<42s} {cost_us:9.1f} us/tick')
+    return round(cost_us, 1)
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--ticks', type=int, default=20_000)
+    parser.add_argument('--highway-only', action='store_true',
+                        help='only the highway-env rows (5, 10, 20, 50 vehicles)')
     args = parser.parse_args(argv)
     ticks = args.ticks
+    figures: dict[str, float] = {}
+    if args.highway_only:
+        highway(load_scenario(), min(ticks, 1000), figures)
+        print(json.dumps({'bench': 'models', 'us_per_tick': figures}))
+        return
     vehicle = load_vehicle_params()
 
     pt_params = powertrain.default_params()
@@ -86,29 +100,52 @@ def main(argv: list[str] | None = None) -> None:
     kin_backend = scenario_backend.KinematicBackend(kin, 1)
     _time('kinematic backend', ticks, lambda k: kin_backend.step(k, 0.0) and None)
 
-    hw_ticks = min(ticks, scenario.tick_count)
-    for count in (0, scenario.environment.vehicles_count, 20):
-        hw = scenario.replace(environment=scenario.environment.replace(vehicles_count=count))
-        backend = scenario_backend.ScenarioBackend(hw, 1)
-        def road_body(k: int, backend: scenario_backend.ScenarioBackend = backend) -> None:
-            backend.step(k, 0.0)
-        _time(f'highway-env road.act/step ({count + 2} vehicles)', hw_ticks - 1, road_body)
-        _env_step(count, hw_ticks // 4)
+    highway(scenario, min(ticks, scenario.tick_count), figures)
+    print(json.dumps({'bench': 'models', 'us_per_tick': figures}))
 
 
-def _env_step(vehicles_count: int, ticks: int) -> None:
+def highway(scenario: ScenarioConfig, ticks: int, figures: dict[str, float]) -> None:
+    """highway-env per tick at 5, 10, 20, 50 vehicles (ego + lead + background): the road
+    stepped directly (FastRoad, the backend's), the same with highway-env's own Road, and
+    ``env.step`` (what the backend avoids: observation, reward, info, rendering hooks)."""
+    from highway_env.road.road import Road
+
+    from simdat_vehicle.scenario import highway_road
+
+    fast_road = highway_road.FastRoad
+    for total in HIGHWAY_VEHICLES:
+        hw = scenario.replace(environment=scenario.environment.replace(
+            vehicles_count=total - 2))
+        for label, road_cls, n in (('FastRoad', fast_road, ticks),
+                                   ('highway-env Road', Road, max(50, ticks // 4))):
+            highway_road.FastRoad = road_cls  # type: ignore[misc]
+            try:
+                backend = scenario_backend.ScenarioBackend(hw, 1)
+            finally:
+                highway_road.FastRoad = fast_road  # type: ignore[misc]
+
+            def road_body(k: int, backend: scenario_backend.ScenarioBackend = backend) -> None:
+                backend.step(k, 0.0)
+            key = f'highway {label} ({total} vehicles)'
+            figures[key] = _time(key, n - 1, road_body)
+        key = f'highway-env env.step ({total} vehicles)'
+        figures[key] = _env_step(total - 1, max(25, ticks // 8))
+
+
+def _env_step(vehicles_count: int, ticks: int) -> float:
     import gymnasium
     import highway_env  # noqa: F401  (registers the environments)
 
     env = gymnasium.make('highway-v0', render_mode=None, config={
         'simulation_frequency': int(round(1 / DT)), 'policy_frequency': int(round(1 / DT)),
-        'vehicles_count': vehicles_count + 1, 'duration': 1e9, 'lanes_count': 3,
+        'vehicles_count': vehicles_count, 'duration': 1e9, 'lanes_count': 3,
         'offscreen_rendering': True})
     env.reset(seed=1)
     action = 1  # IDLE of the default DiscreteMetaAction space
-    _time(f'highway-env env.step ({vehicles_count + 2} vehicles)', ticks,
-          lambda k: env.step(action) and None)
+    cost = _time(f'highway-env env.step ({vehicles_count + 1} vehicles)', ticks,
+                 lambda k: env.step(action) and None)
     env.close()
+    return cost
 
 
 if __name__ == '__main__':

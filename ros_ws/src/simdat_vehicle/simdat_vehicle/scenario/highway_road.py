@@ -29,6 +29,10 @@ from highway_env.road.lane import StraightLane
 from highway_env.road.road import Road
 from highway_env.vehicle.objects import Landmark
 
+VECTORISE_FROM = 8
+"""Fewest vehicles for the vectorised loops: below, numpy's per-call overhead costs more than
+the Python loops it replaces (``bench/models.py --highway-only``: slower at 5 vehicles, faster
+at 10; both paths give the same answers, so the switch changes no recording)."""
 PRECHECK_MARGIN_M = 1e-6
 """Widening of the collision pre-check [m]: far above rounding, far below any vehicle size."""
 
@@ -40,6 +44,9 @@ class FastRoad(Road):
 
     def act(self) -> None:
         """Every vehicle decides; positions are fixed meanwhile, so they are gathered once."""
+        if len(self.vehicles) + len(self.objects) < VECTORISE_FROM:
+            super().act()
+            return
         self._gathered = self._gather()
         try:
             super().act()
@@ -60,7 +67,8 @@ class FastRoad(Road):
         if not lane_index:
             return None, None
         lane = self.network.get_lane(lane_index)
-        if self.neighbour_vehicles_connected_lanes or type(lane) is not StraightLane:
+        if (self.neighbour_vehicles_connected_lanes or type(lane) is not StraightLane
+                or len(self.vehicles) + len(self.objects) < VECTORISE_FROM):
             return super().neighbour_vehicles(vehicle, lane_index)
         movers, positions, searchable, index = (
             self._gathered if self._gathered is not None else self._gather())
@@ -90,7 +98,8 @@ class FastRoad(Road):
 
     def step(self, dt: float) -> None:
         """Road.step: every vehicle moves, then the collisions of every pair, in pair order."""
-        if self.objects:   # highway-env interleaves object collisions per vehicle: its order
+        if self.objects or len(self.vehicles) < VECTORISE_FROM:
+            # objects: highway-env interleaves their collisions per vehicle; keep its order
             super().step(dt)
             return
         vehicles = self.vehicles
