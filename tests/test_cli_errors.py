@@ -47,7 +47,7 @@ def test_bad_scenario_value_names_the_key(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize('param, message', [
     ('stall_policy:=never', "stall_policy: 'never' is not one of wait, abort"),
-    ('clients:=[brake,bogus]', "clients: unknown 'bogus'"),
+    ('clients:=[brake,bogus]', "clients: unknown client 'bogus'"),
 ])
 def test_supervisor_node_rejects_bad_parameters(tmp_path: Path, domain_id: int, param: str,
                                                message: str) -> None:

@@ -44,7 +44,7 @@ def _run(node: tuple[str, str], *args: str, domain_id: int) -> subprocess.Comple
     (SUPERVISOR, 'clients:=brake', 'clients: expected a string array, e.g. clients:=[brake,bus]'
      ", got a string 'brake'"),
     (SUPERVISOR, 'clients:=[]', 'clients: no value (an empty list has no type)'),
-    (SUPERVISOR, 'clients:=[brake,brake]', 'clients: a name is listed twice'),
+    (SUPERVISOR, 'clients:=[brake,brake]', 'clients: a client is listed twice'),
     (SUPERVISOR, 'seed:=abc', "seed: expected an integer, e.g. seed:=42, got a string 'abc'"),
     (SUPERVISOR, 'seed:=-3', 'seed: -3 is below the minimum (range 0 .. 9223372036854775807)'),
     (SUPERVISOR, 'duration_s:=5', 'duration_s: expected a double, e.g. duration_s:=5.0, got an '

@@ -24,5 +24,11 @@ setup(
             'ids = simdat_ids.ros.ids_node:main',
             'attacker = simdat_ids.ros.attacker_node:main',
         ],
+        # Plug-in detectors (simdat_ids/plugins/interface.py); third parties add their own.
+        'simdat.ids': [
+            'rules = simdat_ids.plugins.rules_detector:RulesDetector',
+            'interval = simdat_ids.baselines.interval:IntervalDetector',
+            'entropy = simdat_ids.baselines.entropy:EntropyDetector',
+        ],
     },
 )

@@ -2,8 +2,8 @@
 
 The vehicle package validates a scenario but keeps ``attacks:`` and ``ids:`` raw (it must not
 import this package); a run's preparation calls :func:`check_scenario_parts` so that a bad
-attack entry, ``ids:`` key, profile or model file fails in one line before any process starts,
-not at tick 500 inside a node.
+attack entry, ``ids:`` key, profile, model file or plug-in detector fails in one line before
+any process starts, not at tick 500 inside a node.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from simdat_ids.detection.ids_client import ids_config
 from simdat_ids.detection.model import Model
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.errors import IdsError, ScenarioConfigError
+from simdat_ids.plugins.loading import detector_class
 from simdat_vehicle.scenario.config import ScenarioConfig
 
 
@@ -29,7 +30,15 @@ def check_scenario_parts(scenario: ScenarioConfig, ticks: int, clients: Iterable
     entries = check_attacks(scenario.attacks, scenario.tick_count, scenario.source, ticks,
                             bus_frames_per_tick)
     config = ids_config(scenario)
-    if 'ids' in set(clients):
+    clients = set(clients)
+    for spec in config.detectors:  # the plug-ins of the run: importable, training data there
+        if spec.name in clients:
+            where = f'{scenario.source}: ids.detector {spec.name}'
+            detector_class(spec.plugin, where)
+            if spec.train_path is not None and not spec.train_path.exists():
+                raise ScenarioConfigError(f'{where}: train: {spec.train_path}: no such run '
+                                          'folder or CAN log')
+    if 'ids' in clients:
         for key, load in (('profile', load_profile), ('model', Model.load)):
             path = getattr(config, f'{key}_path')
             try:

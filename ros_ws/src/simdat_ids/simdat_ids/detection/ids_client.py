@@ -1,46 +1,91 @@
-"""The IDS as a lockstep client: checks the frames the bus delivered during the last tick.
+"""The IDS as a lockstep client: a plug-in detector on the frames the bus delivered last tick.
 
-Same core as the offline evaluation (``StreamingDetector`` over ``Detector``), plus the
-SecOC rule (the IDS is an in-vehicle ECU: it holds the SecOC key and the run seed) and a
-silence monitor for ids that stop (suspension). Scenario ``ids:`` keys, paths relative to the
-scenario file::
+The client ``ids`` runs the built-in rules (:class:`~simdat_ids.plugins.rules_detector.
+RulesDetector`: the same core as the offline evaluation, plus the SecOC rule, since the IDS is
+an in-vehicle ECU holding the SecOC key and the run seed, and a silence monitor for ids that
+stop). Every other detector of ``ids.detector`` is a client of its own, ``ids_<x>``, served by
+the same executable (``ros2 run simdat_ids ids --ros-args -p detector:=ids_<x>``) on
+``/simdat/ids_<x>/step`` with the IdsStep service, its alerts recorded on
+``/simdat/ids_<x>/state``: one alert stream per detector. Scenario ``ids:`` keys, paths
+relative to the scenario file::
 
-    ids: {model: my_model.json, profile: my_profile.yaml, secoc_key: <32 hex digits>}
+    ids: {model: my_model.json, profile: my_profile.yaml, secoc_key: <32 hex digits>,
+          detector: [interval, {name: ids_mine, plugin: mypkg:MyIds, params: {k: 3},
+                                train: benign_run/, train_s: 10.0}]}
 
-Defaults: the packaged ``config/sim_model.json`` and ``config/simdat_profile.yaml``.
+Defaults: the packaged ``config/sim_model.json`` and ``config/simdat_profile.yaml``; no
+``detector`` = the built-in rules only. A ``detector`` entry is a name (built in, an entry
+point of group ``simdat.ids``, or ``module:Class``) or a mapping (:class:`DetectorEntry`).
+The plug-in contract is :mod:`simdat_ids.plugins.interface`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from importlib import resources
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Union
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from simdat_ids.detection.alerts import Alert
-from simdat_ids.detection.detector import Detector, SilenceMonitor, StreamingDetector
+from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.ids_state import IdsAlert, IdsState
 from simdat_ids.detection.model import Model
 from simdat_ids.detection.profile import Profile, load_profile
-from simdat_ids.errors import ScenarioConfigError
-from simdat_ids.rules.secoc_rule import SecOcContext
+from simdat_ids.errors import IdsError, ScenarioConfigError
+from simdat_ids.plugins.interface import DetectorAlert, IdsDetector
+from simdat_ids.plugins.loading import build_detector, training_frames
+from simdat_ids.plugins.rules_detector import (
+    DEFAULT_MODEL,
+    DEFAULT_PROFILE,
+    RulesDetector,
+    packaged,
+)
 from simdat_vehicle.can.secoc import DEFAULT_TEST_KEY, KEY_BYTES
 from simdat_vehicle.protocol.step import DEFAULT_TICK_PERIOD_NS, StepRequest, StepResult
 from simdat_vehicle.scenario.config import ScenarioConfig
 from simdat_vehicle.schema import ConfigModel, validate_config
 
-IDS_KEYS = ('model', 'profile', 'secoc_key')
+IDS_KEYS = ('model', 'profile', 'secoc_key', 'detector')
+BUILTIN_CLIENT = 'ids'
+"""The client that runs the built-in rules (detector name ``rules``)."""
+DETECTOR_PREFIX = 'ids_'
+"""Every other detector's client name starts with it (no clash with the vehicle's clients)."""
+MAX_DETECTORS = 16
+NAME_PATTERN = r'^ids_[a-z0-9][a-z0-9_]{0,40}$'
+
+class DetectorEntry(ConfigModel):
+    """One plug-in detector of ``ids.detector`` (a client and alert stream of its own)."""
+
+    plugin: str = Field(min_length=1, max_length=200)
+    """Built-in name (rules, interval, entropy), entry point of group simdat.ids, or
+    module:Class."""
+    name: str | None = Field(None, pattern=NAME_PATTERN)
+    """Client and stream name, ids_<x> (default: ids_ + the plug-in's name, lower case)."""
+    params: dict[str, Any] = {}
+    """Keyword arguments of the detector's constructor."""
+    train: str | None = Field(None, min_length=1)
+    """Benign recording fitted before the run: a run folder or a CAN log (relative to the
+    scenario file)."""
+    train_s: float | None = Field(None, gt=0.0, le=86_400.0)
+    """Fit on this run's own first train_s seconds [s] instead (no alerts before)."""
+
+    @model_validator(mode='after')
+    def _one_training(self) -> DetectorEntry:
+        if self.train is not None and self.train_s is not None:
+            raise ValueError('give train or train_s, not both')
+        return self
 
 
-def packaged(name: str) -> Path:
-    """A file shipped in simdat_ids/config/."""
-    return Path(str(resources.files('simdat_ids').joinpath('config', name)))
+DetectorItem = Union[str, DetectorEntry]  # noqa: UP007 - pydantic union of a scalar and model
 
 
-DEFAULT_MODEL = 'sim_model.json'
-DEFAULT_PROFILE = 'simdat_profile.yaml'
+def default_name(plugin: str) -> str:
+    """ids_ + the plug-in's name (the class name for module:Class), lower case."""
+    base = plugin.rpartition(':')[2].rpartition('.')[2] if ':' in plugin else plugin
+    return DETECTOR_PREFIX + (re.sub(r'[^a-z0-9_]+', '_', base.lower()).strip('_') or 'x')
 
 
 class IdsSection(ConfigModel):
@@ -52,6 +97,9 @@ class IdsSection(ConfigModel):
     """Profile YAML (default: the packaged simdat_profile.yaml)."""
     secoc_key: str | None = None
     """AES-128 SecOC key, 32 hex digits (default: the test key of simdat_vehicle.can.secoc)."""
+    detector: DetectorItem | list[DetectorItem] | None = None
+    """Plug-in detectors beside the built-in rules (client ids), each a client ids_<x> with
+    its own alert stream /simdat/ids_<x>/state: a name or module:Class, a mapping, or a list."""
 
     @field_validator('secoc_key')
     @classmethod
@@ -66,13 +114,60 @@ class IdsSection(ConfigModel):
                                  f'({2 * KEY_BYTES} hex digits)')
         return value
 
+    @field_validator('detector')
+    @classmethod
+    def _distinct_names(cls, value: DetectorItem | list[DetectorItem] | None
+                        ) -> DetectorItem | list[DetectorItem] | None:
+        items = value if isinstance(value, list) else [] if value is None else [value]
+        if len(items) > MAX_DETECTORS:
+            raise ValueError(f'{len(items)} detectors, at most {MAX_DETECTORS}')
+        names = [str(_entry(i).name) for i in items]
+        for name in names:
+            if name != BUILTIN_CLIENT and not re.match(NAME_PATTERN, str(name)):
+                raise ValueError(f'detector name {name!r} is not ids_<a-z0-9_> (give name:)')
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f'detector {twice[0]!r} is listed twice (give each a name:)')
+        return value
+
+
+def _entry(item: DetectorItem) -> DetectorEntry:
+    """A list item as an entry with its name filled in (rules: the built-in client ids)."""
+    if isinstance(item, str):
+        item = DetectorEntry(plugin=item)
+    if item.name is None:
+        name = BUILTIN_CLIENT if item.plugin == 'rules' else default_name(item.plugin)
+        item = item.model_copy(update={'name': name})
+    return item
+
+
+@dataclass(frozen=True, slots=True)
+class DetectorSpec:
+    """A resolved plug-in detector of the scenario: client name, plug-in, params, training."""
+    name: str
+    plugin: str
+    params: dict[str, Any] = field(default_factory=dict)
+    train_path: Path | None = None
+    train_s: float | None = None
+
 
 @dataclass(frozen=True, slots=True)
 class IdsConfig:
-    """The IDS configuration of a scenario: model and profile files and the SecOC key."""
+    """The IDS configuration of a scenario: model and profile files, the SecOC key and the
+    plug-in detectors that run beside the built-in rules (sorted by client name)."""
     model_path: Path
     profile_path: Path
     secoc_key: bytes
+    detectors: tuple[DetectorSpec, ...] = ()
+
+    def detector(self, name: str, source: str = '<memory>') -> DetectorSpec:
+        """The plug-in detector served as client ``name`` (ScenarioConfigError if none)."""
+        for spec in self.detectors:
+            if spec.name == name:
+                return spec
+        known = ', '.join(s.name for s in self.detectors) or 'none'
+        raise ScenarioConfigError(f'{source}: ids.detector: no detector named {name!r} '
+                                  f'(the scenario has: {known})')
 
 
 def ids_config(scenario: ScenarioConfig | None) -> IdsConfig:
@@ -87,8 +182,23 @@ def ids_config(scenario: ScenarioConfig | None) -> IdsConfig:
         return packaged(default) if value is None else (base / value).resolve()
 
     key = DEFAULT_TEST_KEY if section.secoc_key is None else bytes.fromhex(section.secoc_key)
+    items = section.detector if isinstance(section.detector, list) else \
+        [] if section.detector is None else [section.detector]
+    detectors = []
+    for item in map(_entry, items):
+        assert item.name is not None  # filled in by _entry
+        if item.name == BUILTIN_CLIENT:
+            continue  # the built-in rules: the ids client itself
+        train = None if item.train is None else (base / item.train).resolve()
+        detectors.append(DetectorSpec(item.name, item.plugin, dict(item.params), train,
+                                      item.train_s))
     return IdsConfig(path(section.model, DEFAULT_MODEL), path(section.profile, DEFAULT_PROFILE),
-                     key)
+                     key, tuple(sorted(detectors, key=lambda d: d.name)))
+
+
+def detector_clients(scenario: ScenarioConfig) -> tuple[str, ...]:
+    """Client names of the scenario's plug-in detectors (beside the built-in ``ids``)."""
+    return tuple(spec.name for spec in ids_config(scenario).detectors)
 
 
 def to_ids_alert(alert: Alert, tick: int) -> IdsAlert:
@@ -97,38 +207,78 @@ def to_ids_alert(alert: Alert, tick: int) -> IdsAlert:
                     alert.threshold, alert.severity, alert.detail)
 
 
+def from_detector_alert(alert: DetectorAlert, tick: int) -> IdsAlert:
+    """A plug-in's alert as the recorded IdsAlert of tick (score -> residual)."""
+    rule, severity = int(alert.rule), int(alert.severity)
+    if not (0 <= rule <= 255 and 0 <= severity <= 255):
+        raise IdsError(f'detector alert with rule {rule} / severity {severity}: not 0-255')
+    return IdsAlert(tick, int(alert.time_ns), rule, int(alert.arbitration_id),
+                    float(alert.score), float(alert.threshold), severity, str(alert.detail))
+
+
 class IdsClient:
-    """The IDS as a lockstep client: the streaming detector on the frames delivered in tick k-1."""
-    name = 'ids'
+    """An IDS lockstep client: a detector on the frames delivered in tick k-1.
+
+    ``detector`` '' (or ``ids``) is the built-in rules; any other name is the plug-in detector
+    of the scenario's ``ids.detector`` with that client name.
+    """
 
     def __init__(self, scenario: ScenarioConfig | None = None,
-                 profile: Profile | None = None, model: Model | None = None) -> None:
+                 profile: Profile | None = None, model: Model | None = None,
+                 detector: str = '') -> None:
         config = ids_config(scenario)
         self.config = config
-        self.profile = profile or load_profile(config.profile_path)
-        self.model = model or Model.load(config.model_path)
+        self.name = detector or BUILTIN_CLIENT
+        self._source = scenario.source if scenario is not None else '<memory>'
+        self._plugin: DetectorSpec | None = None
+        self._train: list[FrameBatch] = []
+        if self.name == BUILTIN_CLIENT:
+            self.profile = profile or load_profile(config.profile_path)
+            self.model = model or Model.load(config.model_path)
+        else:
+            self._plugin = config.detector(self.name, self._source)
+            if self._plugin.train_path is not None:
+                where = f'{self._source}: ids.detector {self.name}: train'
+                self._train = [training_frames(self._plugin.train_path, where)]
         self.reset(0)
 
+    def _build(self) -> IdsDetector:
+        if self._plugin is None:
+            return RulesDetector(self.profile, self.model, self.config.secoc_key)
+        where = f'{self._source}: ids.detector {self.name}'
+        detector = build_detector(self._plugin.plugin, self._plugin.params, where)
+        if self._plugin.train_s is None:
+            detector.fit(self._train)
+        return detector
+
     def reset(self, seed: int, tick_period_ns: int = DEFAULT_TICK_PERIOD_NS) -> None:
-        """Start a run: a fresh streaming detector for the seed (SecOC) and tick period [ns]."""
+        """Start a run: the detector built anew (nothing kept from an earlier run), fitted on
+        its training recording, reset for the seed and tick period [ns]."""
         self._seed = seed
         self._period_ns = tick_period_ns
-        context = SecOcContext(seed, self.config.secoc_key, tick_period_ns,
-                               self.profile.secoc_window_ticks)
-        self.detector = Detector(self.profile, self.model, context)
-        self._stream = StreamingDetector(self.detector)
-        self._silence = SilenceMonitor(self.model, tick_period_ns)
+        self.detector = self._build()
+        self.detector.reset(seed, tick_period_ns)
+        self._fitting: list[FrameBatch] | None = \
+            [] if self._plugin is not None and self._plugin.train_s is not None else None
+
+    def _feed(self, batch: FrameBatch, delivered: int) -> Sequence[DetectorAlert]:
+        if self._fitting is None:
+            return self.detector.feed(batch, delivered)
+        assert self._plugin is not None and self._plugin.train_s is not None
+        self._fitting.append(batch)
+        if (delivered + 1) * self._period_ns < round(self._plugin.train_s * 1e9):
+            return ()
+        self.detector.fit([FrameBatch.concat(self._fitting)])  # the run's own benign start
+        self.detector.reset(self._seed, self._period_ns)
+        self._fitting = None
+        return ()
 
     def step(self, request: StepRequest) -> StepResult[IdsState]:
         """One tick: check the frames of tick k-1 and report the alerts."""
         if request.tick_period_ns != self._period_ns:  # the scenario's own tick period
             self.reset(self._seed, request.tick_period_ns)
         delivered = request.tick - 1  # rx_frames crossed the bus during tick k - 1
-        alerts = [to_ids_alert(a, delivered)
-                  for a in self._stream.feed(request.rx_frames, delivered)]
-        if request.rx_frames:
-            self._silence.observe(self._stream.last_batch)
-        alerts.extend(to_ids_alert(a, delivered)
-                      for a in self._silence.check(request.time_ns))
-        state = IdsState(request.tick, len(request.rx_frames), tuple(alerts))
+        batch = FrameBatch.from_frames(request.rx_frames)
+        alerts = tuple(from_detector_alert(a, delivered) for a in self._feed(batch, delivered))
+        state = IdsState(request.tick, len(request.rx_frames), alerts)
         return StepResult((), state)

@@ -91,7 +91,8 @@ def supervisor_param_specs(scenario: ScenarioConfig | None) -> tuple[ParamSpec, 
                   shown_default=shown),
         ParamSpec('clients', default_clients(scenario) if scenario else DEFAULT_CLIENTS,
                   'active clients of the barrier (each must be running, with the same '
-                  'scenario)', choices=tuple(sorted(CLIENTS)),
+                  'scenario; ' + ', '.join(sorted(CLIENTS)) + ' or an IDS client ids_<x> / '
+                  '<x>_ids)',
                   shown_default=None if scenario else '[' + ','.join(DEFAULT_CLIENTS)
                   + '], plus attacker if the scenario has attacks'),
         ParamSpec('stall_timeout_s', 5.0, 'diagnostic timeout per tick [s] (wall time)',
@@ -150,6 +151,7 @@ class SupervisorNode(Node):
         values.update(node_params.declare(self, supervisor_param_specs(self.scenario)))
         node_params.warn_unknown(self)
         self.params = SupervisorParams(**values)
+        client_specs(self.params.clients)  # unknown (not ids_<x> / <x>_ids) or twice: one line
         self._clock_pub = self.create_publisher(
             Clock, CLOCK_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self._world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC,

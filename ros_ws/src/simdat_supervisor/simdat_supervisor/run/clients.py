@@ -1,12 +1,22 @@
-"""The registry of lockstep clients: name, step service, state message and in-process core."""
+"""The registry of lockstep clients: name, step service, state message and in-process core.
+
+Besides the registered clients, any name ``ids_<x>`` or ``<x>_ids`` is an IDS client: it speaks
+the IDS step protocol (``simdat_msgs/srv/IdsStep`` on ``/simdat/<name>/step``, state
+``simdat_msgs/msg/IdsState`` recorded on ``/simdat/<name>/state``). ``ids_<x>`` names are the
+scenario's plug-in detectors (``ids.detector``), served by ``ros2 run simdat_ids ids -p
+detector:=<name>`` (and built in-process); any other node serving that service may join a
+lockstep graph under such a name (README, "Bring your own IDS").
+"""
 
 from __future__ import annotations
 
+import functools
+import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
 from simdat_ids.attacks.attacker_client import AttackerClient, AttackState
-from simdat_ids.detection.ids_client import IdsClient
+from simdat_ids.detection.ids_client import IdsClient, detector_clients
 from simdat_ids.detection.ids_state import IdsState
 from simdat_supervisor.can.bus_client import BusClient, BusState
 from simdat_supervisor.errors import ConfigError
@@ -61,19 +71,42 @@ CLIENTS: dict[str, ClientSpec] = {spec.name: spec for spec in (
 DEFAULT_CLIENTS = ('brake', 'bus', 'ids', 'powertrain', 'sensor')
 
 
+IDS_CLIENT_NAME = re.compile(r'^(ids_[a-z0-9_]+|[a-z0-9_]+_ids)$')
+"""Names of IDS-protocol clients beyond the registered ones (plug-ins and outside nodes)."""
+
+
 def default_clients(scenario: ScenarioConfig) -> tuple[str, ...]:
-    """The clients a scenario needs: the vehicle, bus and IDS, plus the attacker if it attacks."""
-    return tuple(sorted(DEFAULT_CLIENTS + (('attacker',) if scenario.attacks else ())))
+    """The clients a scenario needs: the vehicle, bus and IDS, plus the attacker if it attacks,
+    plus one client per plug-in detector of ``ids.detector``."""
+    return tuple(sorted(DEFAULT_CLIENTS + (('attacker',) if scenario.attacks else ())
+                        + detector_clients(scenario)))
+
+
+def ids_client_spec(name: str) -> ClientSpec:
+    """The spec of an IDS-protocol client ``name`` (in-process: the scenario's plug-in of that
+    name; in lockstep: whatever node serves /simdat/<name>/step)."""
+    return ClientSpec(name, 'simdat_ids', 'ids', 'simdat_msgs/srv/IdsStep',
+                      'simdat_msgs/msg/IdsState', IdsState,
+                      functools.partial(IdsClient, detector=name))
+
+
+def client_spec(name: str) -> ClientSpec | None:
+    """A registered client's spec, an IDS-protocol client's, or None for an unknown name."""
+    if name in CLIENTS:
+        return CLIENTS[name]
+    return ids_client_spec(name) if IDS_CLIENT_NAME.match(name) else None
 
 
 def client_specs(names: tuple[str, ...] | list[str]) -> tuple[ClientSpec, ...]:
     """Specs of the named clients in sorted order (the commit order of DESIGN.md)."""
-    unknown = sorted(set(names) - set(CLIENTS))
+    unknown = sorted(n for n in set(names) if client_spec(n) is None)
     if unknown:
         raise ConfigError(f'clients: unknown client {unknown[0]!r} '
-                          f'(known: {", ".join(sorted(CLIENTS))})')
+                          f'(known: {", ".join(sorted(CLIENTS))}, or an IDS client ids_<x> / '
+                          '<x>_ids)')
     if len(set(names)) != len(names):
         raise ConfigError('clients: a client is listed twice')
     if not names:
         raise ConfigError('clients: at least one client is needed')
-    return tuple(CLIENTS[name] for name in sorted(names))
+    specs = [client_spec(name) for name in sorted(names)]
+    return tuple(s for s in specs if s is not None)

@@ -22,7 +22,7 @@ from simdat_supervisor.errors import ConfigError, RecordingError
 from simdat_supervisor.lockstep.engine import Commit, LockstepEngine, Transport
 from simdat_supervisor.recording.manifest import file_sha256, write_manifest
 from simdat_supervisor.recording.recorder import BAG_FOLDER, RunRecorder, run_info
-from simdat_supervisor.run.clients import DEFAULT_CLIENTS, client_specs
+from simdat_supervisor.run.clients import CLIENTS, DEFAULT_CLIENTS, IDS_CLIENT_NAME, client_specs
 from simdat_supervisor.run.interrupt import InterruptGuard, RunInterrupted
 from simdat_vehicle.errors import OutputError, VehicleError
 from simdat_vehicle.scenario.backend import make_backend
@@ -90,8 +90,13 @@ class RunConfig:
 
 def client_params(config: RunConfig) -> dict[str, dict[str, Any]]:
     """Per-client factory kwargs (in-process) = ROS parameters (lockstep) of a run."""
-    return {'bus': {'interconnect': config.interconnect, 'can_interface': config.can_interface,
-                    'can_channel': config.can_channel, 'can_options': config.can_options}}
+    params: dict[str, dict[str, Any]] = {
+        'bus': {'interconnect': config.interconnect, 'can_interface': config.can_interface,
+                'can_channel': config.can_channel, 'can_options': config.can_options}}
+    for name in config.clients:  # a plug-in detector's client: the ids node serving it
+        if name not in CLIENTS and IDS_CLIENT_NAME.match(name):
+            params[name] = {'detector': name}
+    return params
 
 
 @dataclass(frozen=True, slots=True)
