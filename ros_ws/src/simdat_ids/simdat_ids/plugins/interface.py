@@ -20,7 +20,10 @@ fitted frames, the seed and the frames fed so far (no wall clock, no global RNG:
 ``component_seed_sequence(seed, name)``, no set/dict iteration order in what is returned).
 
 Optionally a detector sets ``last_scores`` after each feed: a float64 array, one score per fed
-frame (higher = more suspicious), used for ROC/PR curves; without it its alerts' scores are.
+frame (higher = more suspicious), used for ROC/PR curves (without it, offline scoring uses its
+flags); and has ``flush() -> alerts``, called once at the end of an offline stream (``simdat
+ids benchmark``) for alerts a detector can only give later (the lockstep loop never calls it:
+a run just ends).
 """
 
 from __future__ import annotations
@@ -39,7 +42,9 @@ class DetectorAlert:
 
     ``score`` and ``threshold`` are in the detector's own unit (named in ``detail``); the alert
     means score exceeded threshold. ``frame`` is the alerted row of the batch given to
-    ``feed`` (-1: an alert on no single frame, e.g. an id that went silent). ``rule`` is the
+    ``feed``; -1 for an alert that is not on a row of this batch: on a frame fed earlier
+    (named by ``time_ns`` and ``arbitration_id``) or on no single frame (an id that went
+    silent: ``time_ns`` is when that was noticed). ``rule`` is the
     detector's own code (0-255), ``severity`` a ``SEVERITY_*`` constant.
     """
 

@@ -79,8 +79,10 @@ class RulesDetector:
     def feed(self, frames: FrameBatch, tick: int) -> list[DetectorAlert]:
         """The rules on the frames of ``tick``, then the ids silent at the tick's end."""
         first = self._fed
+        # A clock-offset grid that closes a block may alert on frames of earlier ticks: those
+        # are named by bus time and id, frame -1 (they are not rows of this batch).
         out = [DetectorAlert(a.arbitration_id, a.time_ns, a.residual, a.threshold,
-                             a.frame_index - first, a.rule, a.severity, a.detail)
+                             max(a.frame_index - first, -1), a.rule, a.severity, a.detail)
                for a in self._stream.feed_batch(frames)]
         self._fed += len(frames)
         if len(frames):
@@ -90,3 +92,8 @@ class RulesDetector:
                                  a.rule, a.severity, a.detail)
                    for a in self._silence.check(now_ns))
         return out
+
+    def flush(self) -> list[DetectorAlert]:
+        """End of an offline stream: alerts still waiting for the last clock-offset block."""
+        return [DetectorAlert(a.arbitration_id, a.time_ns, a.residual, a.threshold, -1, a.rule,
+                              a.severity, a.detail) for a in self._stream.flush()]
