@@ -11,6 +11,7 @@ import argparse
 import sys
 
 from simdat_ids import cli as ids_cli
+from simdat_ids.cli import identify as identify_cli
 from simdat_ids.cli.errors import EXIT_BAD_INPUT, run_handler
 from simdat_supervisor.cli import experiment as cli_experiment
 from simdat_supervisor.cli import export as cli_export
@@ -39,6 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     cli_export.add_subparser(subparsers)
     cli_report.add_subparser(subparsers)
     ids_cli.add_subparser(subparsers)
+    identify_cli.add_subparser(subparsers)
     cli_experiment.add_subparser(subparsers)
     cli_sweep.add_subparser(subparsers)
     cli_schema.add_subparser(subparsers)

@@ -1,0 +1,98 @@
+"""`simdat identify` against known truth: simulated drives of each vehicle preset, exported to
+candump with `simdat export` and identified with `simdat identify --dbc`.
+
+- Golf (default preset, 7-speed DSG, tests/scenarios/identify_golf.yaml, 80 s in steps up to
+  130 km/h): 7 gears by BIC, every overall ratio within 1 % of vehicle.yaml's.
+- RAV4 (rav4_2018.yaml via rav4_scenario.yaml, 120 s): 6 gears; gears 3-6, which the log shows
+  with the converter locked, within 1 %; gears 1 and 2 only ever run with the converter open
+  in the simulator (lock-up from 3rd), so the tool reports them as slip-only, and the preset's
+  ratio lies inside the bracket it gives.
+- The written profile loads (load_profile), the written preset validates, and identifying
+  the same log twice writes the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from simdat_ids.detection.profile import load_profile
+from simdat_supervisor import cli
+from simdat_vehicle.vehicle_params import load_preset, load_vehicle_params
+
+ROOT = Path(__file__).resolve().parents[1]
+VEHICLE = ROOT / 'ros_ws/src/simdat_vehicle/simdat_vehicle'
+DRIVES = {
+    'golf7_1.4tsi_dsg': (ROOT / 'tests/scenarios/identify_golf.yaml', 'simdat_vehicle.dbc',
+                         '80'),
+    'rav4_2018_2.5': (VEHICLE / 'config/rav4_scenario.yaml', 'toyota_new_mc_pt.dbc', '120'),
+}
+
+
+@pytest.fixture(scope='module', params=sorted(DRIVES))
+def drive(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+          ) -> tuple[str, Path, Path]:
+    preset = request.param
+    scenario, dbc, duration = DRIVES[preset]
+    tmp = tmp_path_factory.mktemp(f'identify_{preset}')
+    run = tmp / 'run'
+    assert cli.main(['run', '--scenario', str(scenario), '--mode', 'inprocess', '--seed', '3',
+                     '--duration', duration, '--clients', 'brake,bus,powertrain,sensor',
+                     '--out', str(run), '--quiet']) == 0
+    log = tmp / 'drive.log'
+    assert cli.main(['export', str(run), '--out', str(log)]) == 0
+    return preset, log, VEHICLE / 'dbc' / dbc
+
+
+def _identify(log: Path, dbc: Path, preset: str, out: Path,
+              capsys: pytest.CaptureFixture[str]) -> dict:
+    capsys.readouterr()
+    assert cli.main(['identify', str(log), '--dbc', str(dbc), '--preset-base', preset,
+                     '--out', str(out / 'profile.yaml'), '--preset-out',
+                     str(out / 'preset.yaml'), '--json']) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_gear_ratios_within_one_percent(drive: tuple[str, Path, Path], tmp_path: Path,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    preset, log, dbc = drive
+    result = _identify(log, dbc, preset, tmp_path, capsys)
+    trans = load_preset(preset).transmission
+    truth = [trans.overall_ratio(g) for g in range(1, trans.gear_count + 1)]
+    gears = result['drivetrain']['gears']
+    print(f'\n{preset}: gears by BIC {len(gears)} (preset {len(truth)})')
+    assert len(gears) == len(truth)
+    for g, true in zip(gears, truth, strict=True):
+        ratio = g['overall_ratio']
+        err = ratio['value'] / true - 1.0
+        print(f'  gear {g["gear"]}: {ratio["value"]:.5f} +- {ratio["uncertainty"]:.2g} '
+              f'(preset {true:.5f}, {err:+.3%}, {"locked" if g["locked"] else "slip only"})')
+        if g['locked']:
+            assert abs(err) < 0.01
+        else:
+            assert abs(ratio['value'] - true) <= ratio['uncertainty']
+    if preset == 'rav4_2018_2.5':
+        assert [g['locked'] for g in gears] == [False, False, True, True, True, True]
+    else:
+        assert all(g['locked'] for g in gears)
+
+
+def test_written_files_load_and_are_reproducible(drive: tuple[str, Path, Path],
+                                                 tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    preset, log, dbc = drive
+    first, second = tmp_path / 'a', tmp_path / 'b'
+    first.mkdir()
+    second.mkdir()
+    _identify(log, dbc, preset, first, capsys)
+    _identify(log, dbc, preset, second, capsys)
+    for name in ('profile.yaml', 'preset.yaml'):
+        assert (first / name).read_bytes() == (second / name).read_bytes()
+    profile = load_profile(first / 'profile.yaml')
+    assert profile.engine is not None
+    assert len(profile.engine.gear_ratios) == load_preset(preset).transmission.gear_count
+    vehicle = load_vehicle_params(first / 'preset.yaml')
+    assert vehicle.transmission.gear_count == len(profile.engine.gear_ratios)
+    assert 'gear_ratio_1' in profile.provenance
