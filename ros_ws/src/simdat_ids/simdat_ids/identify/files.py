@@ -104,6 +104,33 @@ def base_preset(name_or_path: str | None, converter: bool) -> tuple[dict[str, An
     return load_mapping(path, error=ParameterError), str(name_or_path)
 
 
+def _message_periods_ms(ident: Identification) -> dict[str, float]:
+    """Identified nominal period [ms] per DBC message name (cyclic ids only)."""
+    net = ident.network
+    entry = ident.roles.dbc_entry
+    if net is None or entry is None or not hasattr(net, 'by_key'):
+        return {}
+    from simdat_ids.detection.dbc import load_dbc
+
+    if isinstance(entry, dict):
+        import importlib.util
+
+        spec = importlib.util.find_spec(str(entry['package']))
+        if spec is None or not spec.submodule_search_locations:
+            return {}
+        path = Path(list(spec.submodule_search_locations)[0]) / str(entry['path'])
+    else:
+        path = Path(str(entry))
+    by_key = net.by_key()
+    out = {}
+    for name, (key, _) in load_dbc(path).messages.items():
+        finding = by_key.get(key)
+        period = getattr(getattr(finding, 'timing', None), 'period_ns', None)
+        if period:
+            out[name] = period / 1e6
+    return out
+
+
 def preset_files(ident: Identification, base: str | None, where: Path, log_name: str
                  ) -> tuple[str, str | None, list[str]]:
     """The preset YAML text, the ECU timing YAML text (None without a network result) and
@@ -117,10 +144,7 @@ def preset_files(ident: Identification, base: str | None, where: Path, log_name:
         raise InputError(f'--preset-out: the drivetrain was not identified ({dt.status})')
     converter = any(not g.locked for g in dt.gears)
     doc, base_name = base_preset(base, converter)
-    periods = {}
-    net = ident.network
-    if net is not None and hasattr(net, 'message_periods_ms'):
-        periods = dict(net.message_periods_ms())
+    periods = _message_periods_ms(ident)
     preset, notes = preset_document(doc, base_name, dt, periods)
     validate_config(VehicleParams, preset, where, error=ParameterError)
     header = [f'Vehicle preset written by `simdat identify` from {log_name}.',

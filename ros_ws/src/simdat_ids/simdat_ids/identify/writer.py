@@ -171,6 +171,8 @@ def profile_document(name: str, roles: Roles, fit: DrivetrainFit,
                     i for i in value if i.get('message') not in known]
             elif key == 'periodicity':
                 doc['periodicity'] = {**doc.get('periodicity', {}), **value}
+            elif key == 'provenance':
+                provenance = {**provenance, **{str(k): str(v) for k, v in value.items()}}
             elif key not in doc:
                 doc[key] = value
     doc['provenance'] = {**{str(k): str(v) for k, v in
