@@ -93,6 +93,15 @@ def parse_attacks(config: Sequence[Mapping[str, Any]], source: str = '<memory>',
     return tuple(out)
 
 
+def victim_message(attack_type: str) -> str | None:
+    """The DBC message an attack of this type spoofs or replays (None: it targets no message).
+
+    The attacker encodes it through the packaged simdat DBC, so it exists on a vehicle's bus
+    only if that vehicle's DBC has a message of that name and frame id."""
+    spoof = _SPOOFS.get(attack_type)
+    return spoof[0] if spoof is not None else None
+
+
 def _ramped(start: float, goal: float, share: float) -> float:
     """``goal`` exactly once the ramp is complete, else the point ``share`` of the way."""
     return goal if share >= 1.0 else start + (goal - start) * share

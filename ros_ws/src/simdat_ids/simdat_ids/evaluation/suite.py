@@ -39,7 +39,8 @@ it (the ids that ECU sent before the onset).
 ``suite.json``::
 
     {"format": "simdat-suite", "format_version": 1, "suite": NAME,
-     "definition_sha256": HEX,       # SHA-256 of the suite definition's canonical JSON
+     "definition": {...},            # the suite definition (simdat_supervisor/dataset/suites.py)
+     "definition_sha256": HEX,       # SHA-256 of its canonical JSON
      "mode": "inprocess", "duration_s": S,
      "runs": [                       # sorted by run_id
        {"run_id": "golf-flooding-dry-s01", "preset": "golf", "vehicle": VEHICLE_PRESET,

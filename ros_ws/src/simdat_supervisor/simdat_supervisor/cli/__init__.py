@@ -13,6 +13,7 @@ import sys
 from simdat_ids import cli as ids_cli
 from simdat_ids.cli import identify as identify_cli
 from simdat_ids.cli.errors import EXIT_BAD_INPUT, run_handler
+from simdat_supervisor.cli import dataset as cli_dataset
 from simdat_supervisor.cli import experiment as cli_experiment
 from simdat_supervisor.cli import export as cli_export
 from simdat_supervisor.cli import recover as cli_recover
@@ -43,6 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     identify_cli.add_subparser(subparsers)
     cli_experiment.add_subparser(subparsers)
     cli_sweep.add_subparser(subparsers)
+    cli_dataset.add_subparser(subparsers)
     cli_schema.add_subparser(subparsers)
     return parser
 

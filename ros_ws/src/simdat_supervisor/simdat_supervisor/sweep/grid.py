@@ -34,7 +34,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Literal, TextIO
+from typing import Any, Callable, Literal, Sequence, TextIO, TypeVar
 
 import yaml
 from pydantic import Field, field_validator
@@ -282,7 +282,6 @@ def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
                   workers: int = 2, task: Task = run_point,
                   stream: TextIO = sys.stderr) -> SweepReport:
     """Run every point on Dask (a LocalCluster unless ``scheduler``), gather, report."""
-    from distributed import Client, LocalCluster, as_completed
     if workers < 1:
         raise ConfigError(f'workers: {workers} must be at least 1')
     if out_dir.exists() and any(out_dir.iterdir()):
@@ -290,9 +289,35 @@ def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
                           'overwritten)')
     out_dir = out_dir.resolve()
     points = plan_points(plan, out_dir)
+    # The sweep digest in the keys keeps two sweeps on one scheduler apart.
+    digest = hashlib.sha256(repr(plan).encode()).hexdigest()[:12]
+    results, failed, wall_s = run_on_dask(points, str(out_dir), f'{plan.name}-{digest}',
+                                          scheduler, workers, task, stream,
+                                          label=f'sweep {plan.name}')
+    _write_reports(out_dir, points, results, failed)
+    done = tuple(p.run_id for p in points if p.run_id in results)
+    return SweepReport(out_dir, done, dict(sorted(failed.items())), wall_s)
+
+
+R = TypeVar('R')
+
+
+def run_on_dask(points: Sequence[SweepPoint], out_dir: str, key: str,
+                scheduler: str | None, workers: int,
+                task: Callable[[SweepPoint, str], R], stream: TextIO = sys.stderr,
+                label: str = 'sweep') -> tuple[dict[str, R], dict[str, str], float]:
+    """``task(point, out_dir)`` for every point on Dask (a LocalCluster of ``workers``
+    one-thread processes unless ``scheduler``), each retried once; progress on ``stream``.
+
+    Returns (results by run id, one-line error by run id of the failed ones, wall time [s]);
+    ``key`` keeps the task keys of two submissions on one scheduler apart.
+    """
+    from distributed import Client, LocalCluster, as_completed
+    if workers < 1:
+        raise ConfigError(f'workers: {workers} must be at least 1')
     cluster = None
     start = time.monotonic()  # wall time for the report only
-    results: dict[str, PointResult] = {}
+    results: dict[str, R] = {}
     failed: dict[str, str] = {}
     try:
         if scheduler is None:
@@ -302,10 +327,8 @@ def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
         else:
             client = Client(scheduler)
         try:
-            # The sweep digest in the keys keeps two sweeps on one scheduler apart.
-            digest = hashlib.sha256(repr(plan).encode()).hexdigest()[:12]
-            futures = {client.submit(task, p, str(out_dir), retries=TASK_RETRIES, pure=False,
-                                     key=f'simdat-{plan.name}-{digest}-{p.run_id}'): p
+            futures = {client.submit(task, p, out_dir, retries=TASK_RETRIES, pure=False,
+                                     key=f'simdat-{key}-{p.run_id}'): p
                        for p in points}
             for future in as_completed(futures):
                 point = futures[future]
@@ -313,7 +336,7 @@ def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
                     results[point.run_id] = future.result()
                 except Exception as err:  # the task's error, after its retry
                     failed[point.run_id] = _one_line(err)
-                stream.write(f'sweep {plan.name}: {len(results) + len(failed)}/{len(points)}'
+                stream.write(f'{label}: {len(results) + len(failed)}/{len(points)}'
                              f' runs ({len(results)} done, {len(failed)} failed)\n')
                 stream.flush()
         finally:
@@ -321,10 +344,7 @@ def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
     finally:
         if cluster is not None:
             cluster.close()
-    wall_s = time.monotonic() - start
-    _write_reports(out_dir, points, results, failed)
-    done = tuple(p.run_id for p in points if p.run_id in results)
-    return SweepReport(out_dir, done, dict(sorted(failed.items())), wall_s)
+    return results, failed, time.monotonic() - start
 
 
 def _write_reports(out_dir: Path, points: list[SweepPoint], results: dict[str, PointResult],
