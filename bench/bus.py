@@ -5,11 +5,12 @@ Closed loop: 50 IDs at 1 ms periods, each sender keeps a backlog of 20 frames pe
 at the next tick. Payloads carry a rolling counter, so frame lengths are not all cache hits.
 Prints figures; asserts nothing (timings belong here, not in tests).
 
-    PYTHONPATH=ros_ws/src/simdat_vehicle:ros_ws/src/simdat_supervisor python bench/bus.py
+    . tools/env.sh && python bench/bus.py   (wall and CPU time; a JSON line at the end)
 """
 
 from __future__ import annotations
 
+import json
 import time
 from collections import Counter
 from typing import Callable
@@ -34,7 +35,7 @@ def _steady(can_id: int, n: int) -> bytes:
     return bytes((0x12, can_id & 0xFF, 0x34, 0x56, n % 15, 0, 0, (can_id + n % 15) & 0xFF))
 
 
-def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500) -> None:
+def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500) -> dict[str, float]:
     data_frame_bits.cache_clear()
 
     def _frame(can_id: int, n: int, release_ns: int) -> CanFrame:
@@ -50,7 +51,7 @@ def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500) -> N
     bits = 0
     busy_ns = 0
     bus_s = 0.0
-    started = time.perf_counter()
+    started, started_cpu = time.perf_counter(), time.process_time()
     for tick in range(ticks):
         t0 = time.perf_counter()
         window = bus.advance((tick + 1) * TICK_NS)
@@ -69,6 +70,7 @@ def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500) -> N
         bus.submit(new)
         bus_s += time.perf_counter() - t0
     wall_s = time.perf_counter() - started
+    cpu_s = time.process_time() - started_cpu
     sim_s = ticks * TICK_NS / 1e9
     print(f'simulated {sim_s:.1f} s of a saturated 500 kbit/s bus: {frames} frames, {bits} bits, '
           f'load {busy_ns / (ticks * TICK_NS):.4f}, pending at end {bus.pending_count}')
@@ -76,12 +78,17 @@ def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500) -> N
     print(f'forensic bus (submit + advance): {bus_s:.3f} s wall, {frames / bus_s:,.0f} '
           f'simulated frames/s, {sim_s / bus_s:.1f}x real time')
     print(f'incl. building the frames in this script: {wall_s:.3f} s wall, '
-          f'{frames / wall_s:,.0f} frames/s, {sim_s / wall_s:.1f}x real time')
+          f'{frames / wall_s:,.0f} frames/s, {sim_s / wall_s:.1f}x real time; '
+          f'{cpu_s:.3f} s CPU, {sim_s / cpu_s:.1f}x real time in CPU time (shared machine)')
+    return {'bus_x_real_time': round(sim_s / bus_s, 1),
+            'incl_building_x_real_time': round(sim_s / wall_s, 1),
+            'incl_building_x_real_time_cpu': round(sim_s / cpu_s, 1)}
 
 
 def main() -> None:
-    run(_distinct, 'every payload distinct (no content-cache hits)')
-    run(_steady, 'steady signals + alive counter (content cache hits)')
+    figures = {'distinct': run(_distinct, 'every payload distinct (no content-cache hits)'),
+               'steady': run(_steady, 'steady signals + alive counter (content cache hits)')}
+    print(json.dumps({'bench': 'bus', **figures}))
 
 
 if __name__ == '__main__':

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 MAX_STANDARD_ID = 0x7FF
 MAX_EXTENDED_ID = 0x1FFFFFFF
 NOT_SENT_NS = -1
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class CanFrame:
     """A classic CAN 2.0 data frame.
 
@@ -26,12 +26,23 @@ class CanFrame:
     queued_time_ns: int = 0
     bus_time_ns: int = NOT_SENT_NS
 
-    def __post_init__(self) -> None:
-        limit = MAX_EXTENDED_ID if self.is_extended_id else MAX_STANDARD_ID
-        if not 0 <= self.arbitration_id <= limit:
-            raise ValueError(f'CAN id 0x{self.arbitration_id:X} out of range (max 0x{limit:X})')
-        if len(self.data) > 8:
-            raise ValueError(f'CAN id 0x{self.arbitration_id:X}: {len(self.data)} data bytes > 8')
+    def __init__(self, arbitration_id: int, data: bytes, is_extended_id: bool = False,
+                 sender: str = '', tick: int = 0, queued_time_ns: int = 0,
+                 bus_time_ns: int = NOT_SENT_NS) -> None:
+        # Hand-written: every frame of a run is built at least twice (queued, delivered), and
+        # the slot setters cost half of the frozen dataclass's object.__setattr__ calls.
+        limit = MAX_EXTENDED_ID if is_extended_id else MAX_STANDARD_ID
+        if not 0 <= arbitration_id <= limit:
+            raise ValueError(f'CAN id 0x{arbitration_id:X} out of range (max 0x{limit:X})')
+        if len(data) > 8:
+            raise ValueError(f'CAN id 0x{arbitration_id:X}: {len(data)} data bytes > 8')
+        _SET_ID(self, arbitration_id)
+        _SET_DATA(self, data)
+        _SET_EXTENDED(self, is_extended_id)
+        _SET_SENDER(self, sender)
+        _SET_TICK(self, tick)
+        _SET_QUEUED(self, queued_time_ns)
+        _SET_BUS_TIME(self, bus_time_ns)
 
     @property
     def dlc(self) -> int:
@@ -41,3 +52,8 @@ class CanFrame:
     def delivered(self, bus_time_ns: int) -> CanFrame:
         """The same frame stamped with its end-of-frame time on the bus."""
         return replace(self, bus_time_ns=bus_time_ns)
+
+
+# The slots' own setters (they bypass the frozen __setattr__, which only guards users).
+_SET_ID, _SET_DATA, _SET_EXTENDED, _SET_SENDER, _SET_TICK, _SET_QUEUED, _SET_BUS_TIME = (
+    vars(CanFrame)[f.name].__set__ for f in fields(CanFrame))
