@@ -10,6 +10,7 @@ the end), the peak (the child's ru_maxrss), a ``--json`` line, and draws the cur
 
     . tools/env.sh && python bench/memory.py [--duration 1800] [--scenario F] \
         [--out docs/figures/memory_rss.png] [--json]
+    . tools/env.sh && python bench/memory.py --sim-eval RUN   # the end-of-run scoring alone
 """
 
 from __future__ import annotations
@@ -42,12 +43,20 @@ def _rss_mib(pid: int) -> float | None:
     return None
 
 
-def measure(scenario: Path, duration_s: float, every_s: float) -> dict:
-    """Run the child, sample its RSS; the curve, progress marks and the peak."""
+def measure(scenario: Path, duration_s: float, every_s: float,
+            sim_eval: Path | None = None) -> dict:
+    """Run the child, sample its RSS; the curve, progress marks and the peak.
+
+    With ``sim_eval`` the child is ``simdat ids sim-eval RUN`` instead: the scoring that
+    ``simdat run`` prints at the end of a run, alone, on an existing run folder.
+    """
     with tempfile.TemporaryDirectory(prefix='simdat-memory-') as folder:
         cmd = [sys.executable, '-m', 'simdat_supervisor.cli', 'run', '--mode', 'inprocess',
                '--scenario', str(scenario), '--duration', str(duration_s),
                '--out', str(Path(folder) / 'run')]
+        if sim_eval is not None:
+            cmd = [sys.executable, '-m', 'simdat_supervisor.cli', 'ids', 'sim-eval',
+                   str(sim_eval)]
         start = time.monotonic()
         log = open(Path(folder) / 'stdout.txt', 'w+')   # noqa: SIM115 - closed below
         child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.PIPE, text=True)
@@ -129,7 +138,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--every', type=float, default=0.5, help='sampling period [s, wall]')
     parser.add_argument('--out', type=Path, default=None, help='PNG of the curve')
     parser.add_argument('--json', action='store_true', help='also print one JSON line')
+    parser.add_argument('--sim-eval', type=Path, default=None, metavar='RUN',
+                        help='only the end-of-run scoring (simdat ids sim-eval RUN): its peak')
     args = parser.parse_args(argv)
+    if args.sim_eval is not None:
+        result = measure(args.scenario, args.duration, args.every, args.sim_eval)
+        print(f'simdat ids sim-eval {args.sim_eval}: peak RSS {result["peak_rss_mib"]:.1f} MiB, '
+              f'{result["wall_s"]:.1f} s wall')
+        if args.json:
+            print(json.dumps({'bench': 'memory', 'sim_eval': str(args.sim_eval),
+                              'peak_rss_mib': round(result['peak_rss_mib'], 1)}))
+        return
     result = measure(args.scenario, args.duration, args.every)
     samples = result['samples']
     print(f'{result["scenario"]}, {args.duration:g} s simulated, in-process: '

@@ -13,7 +13,7 @@ Axes:
 Lockstep rows run the real graph (one process per node) through bench/lockstep.py's own
 measurement function (perf-loop's), so the two benches measure the same thing.
 
-    . tools/env.sh && python bench/scaling.py [--duration 4] [--no-lockstep] [--json]
+    . tools/env.sh && python bench/scaling.py [--duration 10] [--no-lockstep] [--json]
         [--out docs/figures/scaling.png]
 
 Prints a table and a JSON line; the machine may be shared (load printed). Asserts nothing.
@@ -113,7 +113,7 @@ def _inprocess(scenario: Path, out: Path) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--duration', type=float, default=4.0, help='simulated s per row')
+    parser.add_argument('--duration', type=float, default=10.0, help='simulated s per row')
     parser.add_argument('--no-lockstep', action='store_true', help='in-process rows only')
     parser.add_argument('--json', action='store_true', help='also print one JSON line')
     parser.add_argument('--out', type=Path, default=None, help='PNG of the curves')
@@ -173,6 +173,7 @@ def draw(results: list[dict[str, Any]], out: Path) -> None:
                     label='lockstep')
         ax.axhline(20.0, color='0.6', ls='--', lw=0.8, label='real time (20 ms/tick)')
         ax.set_xscale('log')
+        ax.minorticks_off()
         ax.set_xticks(x, [r['point'] for r in rows])
         ax.set_xlabel(xlabel)
         ax.set_ylabel('ms per tick')

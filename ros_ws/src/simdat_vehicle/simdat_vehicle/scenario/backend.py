@@ -198,11 +198,12 @@ class ScenarioBackend(_TickedBackend):
     """highway-env road, stepped passively at the tick rate."""
 
     def __init__(self, scenario: ScenarioConfig, seed: int) -> None:
-        from highway_env.road.road import RoadNetwork  # heavy import, only when used
-        from highway_env.vehicle.behavior import IDMVehicle
-        from highway_env.vehicle.kinematics import Vehicle
-
-        from simdat_vehicle.scenario.highway_road import FastRoad
+        # heavy imports, only when used; highway_road first: it keeps highway-env's
+        # environments (pandas, pygame) from loading
+        from simdat_vehicle.scenario.highway_road import FastRoad  # isort: skip
+        from highway_env.road.road import RoadNetwork  # isort: skip
+        from highway_env.vehicle.behavior import IDMVehicle  # isort: skip
+        from highway_env.vehicle.kinematics import Vehicle  # isort: skip
 
         class ScriptedVehicle(IDMVehicle):
             """IDM vehicle whose acceleration a script may override."""

@@ -25,9 +25,20 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from highway_env.road.lane import StraightLane
-from highway_env.road.road import Road
-from highway_env.vehicle.objects import Landmark
+from gymnasium.envs.registration import register, registry
+
+# ``import highway_env`` registers its gymnasium environments by importing every one of them
+# (observations with pandas, pygame graphics, rewards: 140 MiB RSS and ~10x the import time
+# of the road alone), unless 'highway-v0' is registered already. The backend only drives the
+# road, so 'highway-v0' is registered here exactly as highway-env registers it, and the others
+# stay unregistered in a process that builds a highway world (gymnasium.make('highway-v0')
+# still works; bench/models.py uses it).
+if 'highway-v0' not in registry:
+    register(id='highway-v0', entry_point='highway_env.envs.highway_env:HighwayEnv')
+
+from highway_env.road.lane import StraightLane  # noqa: E402
+from highway_env.road.road import Road  # noqa: E402
+from highway_env.vehicle.objects import Landmark  # noqa: E402
 
 VECTORISE_FROM = 8
 """Fewest vehicles for the vectorised loops: below, numpy's per-call overhead costs more than
