@@ -7,7 +7,10 @@ evaluations, each scored per frame after the injection onset only:
   benign start;
 - new, own start: ``road_profile.yaml`` trained on the capture's own benign start;
 - new, shipped model: ``road_model.json``, trained on the benign starts of the shared
-  captures pooled (``simdat ids train ... --labels``; the README says how).
+  captures pooled (``simdat ids train ... --labels``; the README says how);
+- with ``--identified``: the profile ``simdat identify LOG --profile road_profile.yaml
+  --labels metadata.json`` writes (identified on the capture's benign start only), trained
+  and scored like "new, own start".
 
 Prints markdown. Run: ``simdat ids road-table ../shared/data/road``.
 """
@@ -40,13 +43,16 @@ def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument('--profile', default=str(CONFIG / 'road_profile.yaml'))
     parser.add_argument('--paper-profile', default=str(CONFIG / 'road_profile_paper.yaml'))
     parser.add_argument('--model', default=str(CONFIG / 'road_model.json'))
+    parser.add_argument('--identified', action='store_true',
+                        help='add the rows of the profile simdat identify writes from each '
+                             'capture\'s benign start (--profile as the skeleton)')
     add_debug_alias(parser)
     parser.set_defaults(handler=run)
     return parser
 
 
-def evaluations(road_dir: Path, profile_path: str, paper_path: str, model_path: str
-                ) -> list[tuple[str, str, LogEvaluation]]:
+def evaluations(road_dir: Path, profile_path: str, paper_path: str, model_path: str,
+                identified: bool = False) -> list[tuple[str, str, LogEvaluation]]:
     """(capture, rule set, evaluation) for every labelled capture of ``road_dir``."""
     metadata = road_dir / 'metadata.json'
     profile = load_profile(profile_path)
@@ -63,6 +69,13 @@ def evaluations(road_dir: Path, profile_path: str, paper_path: str, model_path: 
         ):
             result, _ = evaluate_log(batch, report, prof, mod, attack, None, source)
             out.append((log.stem, name, result))
+        if identified:
+            from simdat_ids.identify.files import identified_profile
+
+            prof = identified_profile(batch, report, Path(profile_path), attack.interval_s[0],
+                                      road_dir / f'{log.stem}.identified.yaml')
+            result, _ = evaluate_log(batch, report, prof, None, attack, None, '')
+            out.append((log.stem, 'identified profile, own start', result))
     return out
 
 
@@ -95,5 +108,6 @@ def run(args: argparse.Namespace) -> int:
     road_dir = Path(args.road_dir)
     if not (road_dir / 'metadata.json').is_file():
         raise IdsError(f'{road_dir}: no metadata.json (a ROAD capture folder)')
-    print(markdown(evaluations(road_dir, args.profile, args.paper_profile, args.model)))
+    print(markdown(evaluations(road_dir, args.profile, args.paper_profile, args.model,
+                               args.identified)))
     return 0

@@ -9,8 +9,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.profile import Profile, parse_profile
 from simdat_ids.errors import InputError, ProfileError
+from simdat_ids.evaluation.log_reader import ReadReport
 from simdat_ids.identify.identification import Identification
 from simdat_ids.identify.writer import dump_yaml, preset_document, profile_document
 from simdat_vehicle.schema import load_mapping, validate_config
@@ -162,3 +164,20 @@ def preset_files(ident: Identification, base: str | None, where: Path, log_name:
                                 [f'ECU timing written by `simdat identify` from {log_name} '
                                  '(network identification: simdat_ids/identify/network.py).'])
     return dump_yaml(preset, header), timing_text, notes
+
+
+def identified_profile(batch: FrameBatch, report: ReadReport, skeleton: Path,
+                       train_until_s: float, where: Path) -> Profile:
+    """Identify on the frames before ``train_until_s`` (from the capture's first frame) with
+    the skeleton's roles and return the profile ``simdat identify`` would write at ``where``
+    (the ROAD table's identified rows)."""
+    from simdat_ids.identify.identification import identify
+    from simdat_ids.identify.roles import roles_from_skeleton
+
+    roles = roles_from_skeleton(skeleton)
+    t0 = report.first_time_ns if report.first_time_ns >= 0 else int(batch.time_ns.min())
+    engine = (roles.skeleton.get('kinematic') or {}).get('engine') or {}
+    radius = float(engine.get('tyre_radius_m', 0.3)) if isinstance(engine, dict) else 0.3
+    ident = identify(batch, roles, t0 + int(round(train_until_s * 1e9)), radius,
+                     f'skeleton {skeleton.name}')
+    return profile_file(ident, skeleton.stem, where, report.path, report.sha256).profile

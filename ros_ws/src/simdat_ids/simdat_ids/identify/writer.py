@@ -32,6 +32,13 @@ TAIL_FIT = {'method': 'tail', 'false_alarm_per_frame': 1.0e-6, 'tail_fraction': 
             'periodicity': 'clock_offset', 'offset_block_s': 0.5, 'event_gap_s': 1.0}
 """Fit settings of a profile written from scratch: road_profile.yaml's (chosen without data
 there, see its comments)."""
+ENABLED_RATE_ROLES = ('brake pressure gradient',)
+"""Roles whose identified rate limit becomes a rate rule in the profile (besides the signals
+the skeleton lists under rate_limits, which get their identified limit). The others are
+identified and recorded in provenance only: the rate rule compares a frame with the previous
+frame of its id, so one injected frame makes the next genuine one violate too (hand-written
+profiles leave wheel and vehicle speeds out for that reason; the engine speed's limit goes to
+the coupling's max_engine_accel_rpm_per_s instead)."""
 RELATIVE_TOLERANCE_FLOOR = 0.005
 """Each gear band at least +-0.5 % of its line (sensor quantisation and tyre growth)."""
 LINE_SD_FACTOR = 4.0
@@ -151,10 +158,9 @@ def profile_document(name: str, roles: Roles, fit: DrivetrainFit,
                                           'max_age_s': 0.05}]
     limits = {r['signal']: r for r in kin.get('rate_limits') or []}
     for rate in dynamics:
-        if rate.role == 'engine speed':
-            continue
-        limits[rate.signal] = {'signal': rate.signal,
-                               'max_rate_per_s': _round(rate.limit.value, 5)}
+        if rate.signal in limits or rate.role in ENABLED_RATE_ROLES:
+            limits[rate.signal] = {'signal': rate.signal,
+                                   'max_rate_per_s': _round(rate.limit.value, 5)}
     if limits:
         kin['rate_limits'] = [limits[k] for k in sorted(limits)]
     doc['kinematic'] = kin
