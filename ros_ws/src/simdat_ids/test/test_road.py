@@ -49,8 +49,8 @@ PINNED = {
         'periodicity': (588, 15, 9), 'range': (2, 2, 0), 'burst': (554, 0, 0),
         'kinematic': (0, 5, 1), 'overall': (588, 22, 10)},
     ('fuzzing_attack_1', 'new rules, shipped model'): {
-        'periodicity': (585, 6, 1), 'range': (1, 1, 0), 'burst': (554, 0, 0),
-        'kinematic': (0, 0, 0), 'overall': (586, 7, 1)},
+        'periodicity': (585, 6, 1), 'range': (22, 1, 0), 'burst': (554, 0, 0),
+        'kinematic': (0, 0, 0), 'overall': (588, 7, 1)},
     ('reverse_light_off_attack_1', 'paper rules, own start'): {
         'periodicity': (673, 1322, 138), 'range': (673, 0, 0), 'burst': (670, 676, 0),
         'kinematic': (0, 0, 0), 'overall': (673, 1932, 138)},
@@ -91,14 +91,23 @@ def test_shipped_model_within_the_false_alarm_target(
 
 def test_true_positive_rates_with_their_false_positive_rates(
         table: dict[tuple[str, str], LogEvaluation]) -> None:
-    # Correlated signal and reverse light: TPR 1.0; fuzzing 0.990 (586 of 592) with the shipped
-    # model
-    # (a hair short of 0.99: FFFF frames on known ids that replace a genuine frame in its slot).
+    # Correlated signal and reverse light: TPR 1.0; fuzzing 0.9932 (588 of 592) with the shipped
+    # model (the byte-state check, threshold 7 novel bytes from the captures left out one at a
+    # time, catches FFFF frames on known ids that sit in a genuine frame's slot).
     for capture in ('correlated_signal_attack_1', 'reverse_light_off_attack_1'):
         overall = _rules(table[(capture, 'new rules, shipped model')])['overall']
         assert overall.tpr == 1.0 and overall.fpr <= 2.5e-4
-    fuzz = _rules(table[('fuzzing_attack_1', 'new rules, shipped model')])['overall']
-    assert 0.989 < fuzz.tpr < 0.99 and fuzz.fpr < 2e-4
+    fuzz = _rules(table[('fuzzing_attack_1', 'new rules, shipped model')])
+    assert fuzz['overall'].tpr >= 0.99 and fuzz['overall'].fpr < 2e-4
+    assert fuzz['range'].true_positives == 22 and fuzz['range'].fpr < 5e-5
+
+
+def test_byte_state_threshold_is_decided_on_the_training_captures() -> None:
+    from simdat_ids.detection.model import Model
+
+    # Leave-one-capture-out over the three benign starts: the most novel bytes a held-out
+    # benign frame had was 6; a capture's own start alone cannot decide it (off, 9).
+    assert Model.load(MODEL).range.novel_bytes_min == 7
 
 
 def test_paper_rules_are_what_the_new_ones_improve_on(
@@ -138,7 +147,7 @@ def test_cli_prints_report(capsys) -> None:  # type: ignore[no-untyped-def]
     assert 'rejected: id_out_of_range=3094' in out
     assert 'attack: fuzzing_attack' in out and 'training frames 10376 (not scored)' in out
     overall = [line.split() for line in out.splitlines() if line.startswith('overall')]
-    assert overall and overall[0][1:3] == ['0.9899', '0.00020']
+    assert overall and overall[0][1:3] == ['0.9932', '0.00020']
 
 
 def test_cli_json(capsys) -> None:  # type: ignore[no-untyped-def]

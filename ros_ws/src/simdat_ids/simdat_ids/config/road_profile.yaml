@@ -5,7 +5,7 @@
 # - 0x0D0 bytes 5-6 big endian: a vehicle speed, found by correlation with the mean wheel speed
 #   on the benign start of correlated_signal_attack_1 (r = 0.9998, raw = 1.152 x wheel raw);
 #   scaled here to the wheel unit.
-# Everything else is learned byte by byte (auto_byte_fields): per-id byte ranges and alive
+# Everything else is learned byte by byte (auto_byte_fields): per-id byte states and alive
 # counters (e.g. 0x0D0 byte 0 steps by 8 modulo 128).
 # No engine speed or gear is known, so the engine coupling (eq. 4) is disabled; the
 # wheel-to-wheel consistency rule is enabled.
@@ -32,7 +32,9 @@ burst: {window_s: 0.1, count_margin: 2}
 # frame counts and time span. Fitted: per-id period and early/late clock-offset tolerances and
 # whether an id keeps one frame per slot (rules/clock_offset.py; the grid phase is acquired
 # on the data checked), per-id burst counts, DLC ranges, alive counters (rules/range_rule.py),
-# the wheel-spread tolerance (rules/wheel_consistency.py). Chosen without data: the tail
+# byte states and how many bytes of a frame must leave them for an alert (cross-validated over
+# the training captures, one left out at a time; off with a single capture), the wheel-spread
+# tolerance (rules/wheel_consistency.py). Chosen without data: the tail
 # parameters below (1e-6 false alarms per frame and check, an order below the 0.01 % goal;
 # an exponential tail on the largest 10 %), the 0.5 s tracking block, the 1 s alert-event gap,
 # the burst window and count margin, min_frames and the aperiodic jitter fraction.

@@ -124,9 +124,11 @@ def secoc_model(counts: dict[int, tuple[int, int]]) -> SecOcModel:
 
 def calibrate(
     batch: FrameBatch, profile: Profile, source: str = '', sha256: str = '',
-    secoc_counts: dict[int, tuple[int, int]] | None = None,
+    secoc_counts: dict[int, tuple[int, int]] | None = None, fold: np.ndarray | None = None,
 ) -> Model:
-    """Learn every rule's parameters from benign frames."""
+    """Learn every rule's parameters from benign frames; ``fold`` numbers each frame's
+    training fold (its capture when several are pooled; None: two halves in time), for the
+    rules that decide a switch by cross-validation on the training frames."""
     feat = Features.of(batch)
     start = int(batch.time_ns[0]) if len(batch) else 0
     end = int(batch.time_ns[-1]) if len(batch) else 0
@@ -136,7 +138,7 @@ def calibrate(
     return Model(
         provenance=Provenance(source, sha256, len(batch), start, end, profile.name),
         periodicity=per,
-        range=range_rule.calibrate(feat, profile),
+        range=range_rule.calibrate(feat, profile, fold=fold),
         burst=burst.calibrate(feat, profile),
         kinematic=kinematic.calibrate(feat, profile),
         secoc=secoc_model(secoc_counts or {}),

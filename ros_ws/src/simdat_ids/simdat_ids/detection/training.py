@@ -2,9 +2,10 @@
 
 Each segment is one stretch of benign traffic from one capture. Rules that learn counts,
 ranges and spreads see the segments appended, each starting ``SEGMENT_GAP_NS`` after the
-previous one ended; the clock-offset grid is fitted per segment (a grid's phase belongs to
-one capture) and merged: an id is checked when every segment that has it found a grid, with
-the widest tolerances.
+previous one ended, and each segment is one fold of the rules' cross-validation (the
+byte-state threshold: states fitted on the other captures); the clock-offset grid is fitted
+per segment (a grid's phase belongs to one capture) and merged: an id is checked when every
+segment that has it found a grid, with the widest tolerances.
 """
 
 from __future__ import annotations
@@ -82,10 +83,9 @@ def calibrate_segments(segments: Sequence[Segment], profile: Profile) -> Model:
         digest.update(seg.sha256.encode())
     source = ', '.join(f'{s.source} ({len(s.frames)} frames before its injection, sha256 '
                        f'{s.sha256[:16]})' for s in segments)
+    fold = np.repeat(np.arange(len(segments)), [len(s.frames) for s in segments])
     model = calibrate(append([s.frames for s in segments]), profile, source,
-                      digest.hexdigest())
-    if model.clock_offset is None:
-        return model
+                      digest.hexdigest(), fold=fold)
     if model.clock_offset is None:
         return model
     grids = [clock_offset.calibrate(Features.of(s.frames), profile) for s in segments]

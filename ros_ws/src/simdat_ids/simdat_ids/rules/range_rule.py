@@ -7,12 +7,24 @@ are told apart from the genuine frame they shadow.
 
 With the profile's ``fit.method: tail`` (the new rule set): a counter may advance by one step
 per period slot elapsed (a frame dropped on a loaded bus is no jump); a counter candidate
-whose wraps carry into a neighbouring byte is the low part of a wider value, not a counter;
-and trained byte states are not learned from one training segment (on a training split of
-seconds no test on its frames told the bytes whose states were complete from the ones still
-to change: a saturation test and a per-byte step limit still let slowly moving multi-byte
-values through; so did keeping, with several captures, only the states that held on every
-capture left out of their fit).
+whose wraps carry into a neighbouring byte is the low part of a wider value, not a counter.
+
+Byte states in the new rule set are judged per frame, not per byte: a frame is flagged when
+at least ``novel_bytes_min`` of its bytes lie outside their trained states (the bounds of
+the bytes that took at most MAX_ENUMERATED_VALUES values in training). That count is decided
+on the training frames by cross-validation over the training captures
+(``novel_bytes_threshold``): states learned on all captures but one, the novel bytes of each
+benign frame of the capture left out counted, and the threshold is one more than the most
+any held-out frame had. A byte or two leaving its states is what a slowly moving value or a
+changed mode does on another drive; a frame whose many bytes all leave their states at once
+is what no held-out capture showed. When every byte of some held-out frame was novel the
+threshold is 9 and the check is off: a trained decision, replacing the profile switch
+``learn_byte_states`` of the paper rule set. With a single training capture the check is
+off (threshold 9): the two halves of one capture of seconds share its drive state and are
+no independent benign sample (measured on ROAD: halves of the benign start give 5, the
+pooled captures left out one at a time 7, and the scored parts of two captures have many
+benign frames with 5 or 6 novel bytes; that last figure was seen on scored data, which is
+why this rule is stated, not tuned).
 """
 
 from __future__ import annotations
@@ -58,6 +70,9 @@ class RangeModel:
     signal_high: np.ndarray
     signal_modulus: np.ndarray  # alive counters among the signals; 0 = not a counter
     signal_step: np.ndarray
+    # A frame with at least this many bytes outside their states is flagged; 0 = off, 1 = the
+    # paper's per-byte check (learn_byte_states), >8 = off by the cross-validation.
+    novel_bytes_min: int = 0
 
 
 def counter_fields(data: np.ndarray) -> np.ndarray:
@@ -98,12 +113,66 @@ def _carries(fields: np.ndarray, prev_fields: np.ndarray, f: int, modulus: int) 
     return False
 
 
-def calibrate(feat: Features, profile: Profile, byte_states: bool | None = None
-              ) -> RangeModel:
+def byte_bounds(data: np.ndarray, code: np.ndarray, k: int, margin_fraction: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 8) inclusive byte bounds per id code from frames ``data`` (N, 8): trained min..max
+    with a margin for the bytes with at most MAX_ENUMERATED_VALUES values, 0..255 otherwise
+    (and for codes without frames)."""
+    low = np.zeros((k, 8), np.int64)
+    high = np.full((k, 8), 255, np.int64)
+    order = np.argsort(code, kind='stable')
+    bounds = np.searchsorted(code[order], np.arange(k + 1))
+    for c in range(k):
+        rows = order[bounds[c] : bounds[c + 1]]
+        if rows.shape[0] == 0:
+            continue
+        d = data[rows].astype(np.int64)
+        lo, hi = d.min(axis=0), d.max(axis=0)
+        margin = np.ceil(margin_fraction * (hi - lo)).astype(np.int64)
+        distinct = np.array([np.unique(d[:, b]).shape[0] for b in range(8)])
+        enumerated = distinct <= MAX_ENUMERATED_VALUES
+        low[c] = np.where(enumerated, np.maximum(lo - margin, 0), 0)
+        high[c] = np.where(enumerated, np.minimum(hi + margin, 255), 255)
+    return low, high
+
+
+def novel_bytes(data: np.ndarray, code: np.ndarray, low: np.ndarray, high: np.ndarray
+                ) -> np.ndarray:
+    """Per frame, how many of its bytes lie outside their id's bounds (codes >= 0)."""
+    d = data.astype(np.int64)
+    return ((d < low[code]) | (d > high[code])).sum(axis=1)
+
+
+def novel_bytes_threshold(data: np.ndarray, key: np.ndarray, fold: np.ndarray,
+                          margin_fraction: float) -> int:
+    """The trained frame threshold of the byte-state check (module doc): one more than the
+    most novel bytes of a held-out benign frame, states fitted on the other folds."""
+    if np.unique(fold).shape[0] < 2:
+        return 9
+    most = 0
+    for f in np.unique(fold).tolist():
+        held = fold == f
+        if held.all():
+            continue
+        keys = np.unique(key[~held])
+        code = codes(key, keys)
+        fit = ~held & (code >= 0)
+        low, high = byte_bounds(data[fit], code[fit], keys.shape[0], margin_fraction)
+        test = held & (code >= 0)
+        if test.any():
+            most = max(most, int(novel_bytes(data[test], code[test], low, high).max()))
+    return most + 1
+
+
+def calibrate(feat: Features, profile: Profile, byte_states: bool | None = None,
+              fold: np.ndarray | None = None) -> RangeModel:
     """DLC range, byte states, counters and signal bounds from benign frames;
-    ``byte_states`` overrides whether byte states are learned (None: the profile's choice)."""
+    ``byte_states`` overrides whether byte states are learned (None: the profile's choice);
+    ``fold`` numbers the training captures, the folds of the byte-state cross-validation
+    (None: one capture, the check is off)."""
+    cross_validated = byte_states is None and profile.fit.tail and profile.auto_byte_fields
     if byte_states is None:
-        byte_states = profile.learn_byte_states and not profile.fit.tail
+        byte_states = profile.learn_byte_states
     batch = feat.batch
     keys = np.unique(feat.key)
     code = codes(feat.key, keys)
@@ -123,13 +192,6 @@ def calibrate(feat: Features, profile: Profile, byte_states: bool | None = None
         dlc_low[c], dlc_high[c] = dlc.min(), dlc.max()
         if fields is None:
             continue
-        data = batch.data[rows].astype(np.int64)
-        lo, hi = data.min(axis=0), data.max(axis=0)
-        margin = np.ceil(profile.margin_fraction * (hi - lo)).astype(np.int64)
-        distinct = np.array([np.unique(data[:, b]).shape[0] for b in range(8)])
-        enumerated = (distinct <= MAX_ENUMERATED_VALUES) & byte_states
-        byte_low[c] = np.where(enumerated, np.maximum(lo - margin, 0), 0)
-        byte_high[c] = np.where(enumerated, np.minimum(hi + margin, 255), 255)
         with_prev = rows[feat.prev[rows] >= 0]
         cur, before = fields[with_prev], fields[feat.prev[with_prev]]
         for f in range(N_COUNTER_FIELDS):
@@ -156,8 +218,19 @@ def calibrate(feat: Features, profile: Profile, byte_states: bool | None = None
             raw = decode_raw(batch.data[rows[has]], spec)
             raw_prev = decode_raw(batch.data[prev[has]], spec)
             s_mod[i], s_step[i] = _learn_counter(raw, raw_prev)
+    novel_min = 0
+    if fields is not None and byte_states:
+        byte_low, byte_high = byte_bounds(batch.data, code, k, profile.margin_fraction)
+        novel_min = 1
+        if cross_validated:
+            folds = np.zeros(len(batch), np.int64) if fold is None else fold
+            novel_min = novel_bytes_threshold(batch.data, feat.key, folds,
+                                              profile.margin_fraction)
+        if novel_min > 8:
+            byte_low, byte_high = np.zeros((k, 8), np.int64), np.full((k, 8), 255, np.int64)
+            novel_min = 9
     return RangeModel(keys, dlc_low, dlc_high, byte_low, byte_high, modulus, step,
-                      names, s_low, s_high, s_mod, s_step)
+                      names, s_low, s_high, s_mod, s_step, novel_min)
 
 
 
@@ -184,16 +257,16 @@ def check(feat: Features, model: RangeModel, profile: Profile,
     bad = (dlc < model.dlc_low[kc]) | (dlc > model.dlc_high[kc])
     out.add(known[bad], dlc[bad], model.dlc_high[kc[bad]], SEVERITY_MEDIUM, 'dlc')
     if profile.auto_byte_fields and known.shape[0]:
-        # Only ids with a trained byte state (none at all in the new rule set).
+        # Only ids with a trained byte state; a frame counts its bytes outside them.
+        need = model.novel_bytes_min
         bounded = np.asarray(((model.byte_low > 0) | (model.byte_high < 255)).any(axis=1))
         sel = bounded[kc]
         rows_b, kb = known[sel], kc[sel]
-        data = batch.data[rows_b].astype(np.int64)
-        excess = np.maximum(model.byte_low[kb] - data, data - model.byte_high[kb])
-        worst = excess.max(axis=1) if rows_b.shape[0] else np.zeros(0, np.int64)
-        hit = worst > 0
-        out.add(rows_b[hit], worst[hit], 0.0, SEVERITY_MEDIUM,
-                'byte outside trained states [1]')
+        if 0 < need <= 8 and rows_b.shape[0]:
+            novel = novel_bytes(batch.data[rows_b], kb, model.byte_low, model.byte_high)
+            hit = novel >= need
+            out.add(rows_b[hit], novel[hit].astype(float), float(need), SEVERITY_MEDIUM,
+                    'bytes outside trained states [1]')
         # Counter continuity against the previous frame of the same id.
         # Only frames of ids that have a counter, in int16 (fields are at most 8 bits).
         has_counter = np.asarray((model.counter_modulus > 0).any(axis=1))
