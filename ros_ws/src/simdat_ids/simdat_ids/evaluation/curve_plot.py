@@ -48,3 +48,36 @@ def curves_png(named: dict[str, Curves], title: str) -> bytes:
         buffer = io.BytesIO()
         fig.savefig(buffer, format='png', dpi=DPI, metadata={'Software': None})
     return buffer.getvalue()
+
+
+def roc_grid_png(panels: dict[str, dict[str, Curves]], title: str, columns: int = 3) -> bytes:
+    """One ROC panel per key of ``panels`` (e.g. per attack type), each with its named curves
+    (e.g. per detector; a detector keeps its colour across panels), as PNG bytes."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    names = sorted({name for curves in panels.values() for name in curves})
+    colour = {name: COLOURS[k % len(COLOURS)] for k, name in enumerate(names)}
+    rows = max(1, -(-len(panels) // columns))
+    rc: Any = {**dict(matplotlib.rcParamsDefault), **RC_OVERRIDES}
+    with matplotlib.rc_context(rc=rc):
+        fig = Figure(figsize=(4.0 * columns, 3.4 * rows), dpi=DPI)
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(rows, columns, squeeze=False).ravel()
+        order = sorted(panels, key=lambda p: (p.startswith('ROAD'), p))  # simulated first
+        for ax, panel in zip(axes, order, strict=False):
+            curves = panels[panel]
+            for name, c in sorted(curves.items()):
+                ax.plot(c.fpr, c.tpr, color=colour[name], label=f'{name} ({c.roc_auc:.3f})')
+            ax.plot([0, 1], [0, 1], color='#999999', linestyle=':', linewidth=0.8)
+            ax.set(xlim=(0, 1), ylim=(0, 1.02), title=panel, xlabel='FPR (per frame)',
+                   ylabel='TPR')
+            ax.legend(loc='lower right', fontsize=7, title='ROC AUC', title_fontsize=7)
+        for ax in axes[len(panels):]:
+            ax.set_axis_off()
+        fig.suptitle(title, fontsize=9)
+        fig.tight_layout()
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format='png', dpi=DPI, metadata={'Software': None})
+    return buffer.getvalue()
