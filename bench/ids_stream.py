@@ -9,6 +9,7 @@ first, outside the timing; SecOC verification included where the run has it):
 - road: each shared ROAD capture cut into 20 ms slices, with road_profile.yaml and the
   shipped road_model.json (clock-offset periodicity); skipped when /work/shared/data is absent.
 
+``--rules`` adds the CPU time per tick spent in each rule's entry point (sim workload).
 Best of ``--repeats`` passes, wall time and (the machine is shared) CPU time of this process;
 us/tick counts ticks that delivered frames. Prints a table and, with ``--json``, one JSON line.
 Run: bash -c '. tools/env.sh && python bench/ids_stream.py [--json] [--scenario F]'
@@ -109,15 +110,79 @@ def measure(detector: Detector, ticks: list[FrameBatch], repeats: int) -> dict[s
             'cpu_us_per_frame': cpu / frames * 1e6}
 
 
+class _RuleTimes:
+    """CPU time [s] spent in each rule's entry point while installed (bench only)."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+        self._undo: list[tuple[Any, str, Any]] = []
+
+    def wrap(self, owner: Any, attr: str, label: str, static: bool = False) -> None:
+        original = getattr(owner, attr)
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            c0 = time.process_time()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                self.seconds[label] = self.seconds.get(label, 0.0) + time.process_time() - c0
+
+        self._undo.append((owner, attr, owner.__dict__[attr]))
+        setattr(owner, attr, staticmethod(timed) if static else timed)
+
+    def restore(self) -> None:
+        for owner, attr, original in reversed(self._undo):
+            setattr(owner, attr, original)
+
+
+def rule_breakdown(detector: Detector, ticks: list[FrameBatch]) -> dict[str, float]:
+    """CPU microseconds per tick with frames spent in each rule (one pass)."""
+    from simdat_ids.rules import (
+        burst,
+        clock_offset,
+        integrity,
+        kinematic,
+        periodicity,
+        range_rule,
+    )
+    from simdat_ids.rules.features import Features
+    from simdat_ids.rules.secoc_rule import SecOcChecker
+
+    times = _RuleTimes()
+    for owner, attr, label in ((kinematic, 'check_stateful', 'kinematic'),
+                               (periodicity, 'check', 'periodicity'),
+                               (clock_offset, 'grid_tracker_alerts', 'clock_offset'),
+                               (range_rule, 'check', 'range'), (burst, 'check', 'burst'),
+                               (integrity, 'check', 'integrity'),
+                               (SecOcChecker, 'check', 'secoc')):
+        times.wrap(owner, attr, label)
+    times.wrap(Features, 'of', 'features', static=True)
+    try:
+        stream = StreamingDetector(Detector(detector.profile, detector.model, detector.secoc))
+        c0 = time.process_time()
+        for batch in ticks:
+            stream.feed_batch(batch)
+        total = time.process_time() - c0
+    finally:
+        times.restore()
+    busy = max(sum(1 for b in ticks if len(b)), 1)
+    out = {k: v / busy * 1e6 for k, v in sorted(times.seconds.items())}
+    out['other'] = (total - sum(times.seconds.values())) / busy * 1e6
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--scenario', type=Path, default=CONFIG / 'scenarios' / 'demo.yaml')
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--json', action='store_true', help='also print one JSON line')
+    parser.add_argument('--rules', action='store_true',
+                        help='also print CPU us per tick spent in each rule (sim workload)')
     args = parser.parse_args(argv)
     rows: dict[str, dict[str, float]] = {}
     detector, ticks = sim_ticks(args.scenario)
     rows[f'sim:{args.scenario.stem}'] = measure(detector, ticks, args.repeats)
+    breakdown = rule_breakdown(detector, ticks) if args.rules else {}
     road = _road()
     if (road / 'metadata.json').is_file():
         road_detector = Detector(load_profile(CONFIG / 'road_profile.yaml'),
@@ -132,9 +197,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f'{name:<36} {r["frames"]:>7} {r["ticks"]:>6} {r["frames_per_tick"]:>11.1f}'
               f' {r["us_per_frame"]:>9.1f} {r["us_per_tick"]:>9.1f}'
               f' {r["cpu_us_per_frame"]:>12.1f}')
+    if breakdown:
+        print(f'CPU us per tick by rule, sim:{args.scenario.stem} (one pass, timers included):')
+        for name, us in breakdown.items():
+            print(f'  {name:<14} {us:>8.1f}')
     if args.json:
-        print(json.dumps({'bench': 'ids_stream', 'repeats': args.repeats, 'workloads': rows},
-                         sort_keys=True))
+        print(json.dumps({'bench': 'ids_stream', 'repeats': args.repeats, 'workloads': rows,
+                          'rules_cpu_us_per_tick': breakdown}, sort_keys=True))
     return 0
 
 
