@@ -35,6 +35,7 @@ from simdat_ids.detection.ids_state import IdsState
 from simdat_ids.detection.model import Model
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.evaluation.log_reader import read_log
+from simdat_ids.rules.secoc_rule import SecOcContext
 from simdat_supervisor.lockstep.engine import InProcessTransport
 from simdat_supervisor.run.clients import client_specs, default_clients
 from simdat_supervisor.run.session import RunConfig, execute_run, load_run_scenario
@@ -68,7 +69,7 @@ class _Tap:
 
 
 def sim_ticks(scenario: Path) -> tuple[Detector, list[FrameBatch]]:
-    """The IDS client's detector and its per-tick frames from an in-process run."""
+    """The IDS client's rules (as a Detector) and its per-tick frames from an in-process run."""
     with tempfile.TemporaryDirectory() as tmp:
         config = RunConfig(scenario_path=scenario, output_dir=Path(tmp) / 'run', seed=7,
                            mode='inprocess')
@@ -79,7 +80,10 @@ def sim_ticks(scenario: Path) -> tuple[Detector, list[FrameBatch]]:
         tap = _Tap(cores['ids'])
         cores['ids'] = tap
         execute_run(config, InProcessTransport(cores))
-    return tap.client.detector, tap.batches
+    rules = tap.client.detector  # the built-in rules' plug-in, as the run left it
+    context = SecOcContext(config.seed, rules.secoc_key, rules.tick_period_ns,
+                           rules.profile.secoc_window_ticks)
+    return Detector(rules.profile, rules.model, context), tap.batches
 
 
 def road_ticks(log: Path) -> list[FrameBatch]:

@@ -28,6 +28,7 @@ from simdat_ids.detection.ids_state import IdsAlert, IdsState
 from simdat_ids.detection.model import Model
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.evaluation.log_reader import read_log
+from simdat_ids.rules.secoc_rule import SecOcContext
 from simdat_supervisor.lockstep.engine import InProcessTransport
 from simdat_supervisor.run.clients import client_specs, default_clients
 from simdat_supervisor.run.session import RunConfig, execute_run, load_run_scenario
@@ -89,9 +90,14 @@ def test_in_loop_alerts_equal_one_offline_pass(scenario: Path, tmp_path: Path) -
     in_loop = sorted(alert_key(a.rule, a.arbitration_id, a.bus_time_ns, a.residual,
                                a.threshold, a.severity, a.detail)
                      for a in tap.alerts if a.detail != silence)
+    # The built-in rules' plug-in as the run left it: its profile, model and SecOC context.
+    rules = tap.client.detector
+    context = SecOcContext(config.seed, rules.secoc_key, rules.tick_period_ns,
+                           rules.profile.secoc_window_ticks)
+    detector = Detector(rules.profile, rules.model, context)
     offline = sorted(alert_key(a.rule, a.arbitration_id, a.time_ns, a.residual, a.threshold,
                                a.severity, a.detail)
-                     for a in tap.client.detector.detect(batch))
+                     for a in detector.detect(batch))
     assert in_loop == offline
     if 'attacks' in scenario.read_text():
         assert offline, 'an attack scenario raised no alert at all'

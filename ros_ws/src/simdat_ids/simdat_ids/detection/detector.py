@@ -170,10 +170,14 @@ class StreamingDetector:
         # The last frame of every id, the frames of the lookback window and their
         # predecessors (a windowed frame's novelty needs its gap), times as enveloped.
         t = feat.time_ns
-        recent = np.nonzero(t > int(t[-1]) - self._lookback_ns)[0]
-        before = feat.prev[recent]
-        keep = np.union1d(np.union1d(last_index_per_key(feat.key), recent),
-                          before[before >= 0])
+        # The envelope is non-decreasing: the window is a suffix.
+        start = int(np.searchsorted(t, int(t[-1]) - self._lookback_ns, side='right'))
+        mask = np.zeros(t.shape[0], bool)
+        mask[start:] = True
+        mask[last_index_per_key(feat.key)] = True
+        before = feat.prev[start:]
+        mask[before[before >= 0]] = True
+        keep = np.nonzero(mask)[0]
         kept = ext.take(keep)
         return FrameBatch(t[keep], kept.arbitration_id, kept.dlc, kept.data, kept.is_extended)
 
