@@ -25,6 +25,9 @@ from simdat_vehicle.can.timing_stats import beta_sd
 
 SHAPE_MIN, SHAPE_MAX = 0.1, 5.0
 REFINE_STEPS = 8
+MIN_SHAPE_FRAMES = 1000
+"""Fewer residuals in the support than this: the id keeps its class's shape (a kurtosis of a
+few hundred bounded residuals, plus any arbitration wait, does not pin the shape down)."""
 K_SIGMA = 3.0
 """Core cut in robust sd; a Beta(a, a) core with a <= 3 lies within 1.9 sd of its centre, so
 the cut removes overruns and arbitration outliers, not the jitter itself."""
@@ -88,13 +91,15 @@ def shape_from_kurtosis(kurtosis: float) -> float:
     return float(np.clip((6.0 / (3.0 - kurtosis) - 3.0) / 2.0, SHAPE_MIN, SHAPE_MAX))
 
 
-def refine(residual_ns: np.ndarray, shape: float) -> tuple[float, np.ndarray]:
+def refine(residual_ns: np.ndarray, shape: float, steps: int = REFINE_STEPS
+           ) -> tuple[float, np.ndarray]:
     """(shape, residuals inside the jitter's support) by a fixed point from ``shape``.
 
     The window starts at the core's lower edge (the grid point: release delays are >= 0) and
     spans 1.1 x the width sd / beta_sd(shape) implies, never less than the central 95 % of the
     K_SIGMA core; the shape is then the one whose kurtosis the window's residuals have. Late
     overruns inside the K_SIGMA core fall outside the window, which a plain sd would count.
+    ``steps`` bounds the iterations (1: one window at the given shape).
     """
     r = residual_ns.astype(np.float64)
     med = float(np.median(r))
@@ -105,7 +110,7 @@ def refine(residual_ns: np.ndarray, shape: float) -> tuple[float, np.ndarray]:
     lo_cap, hi_cap = (float(x) for x in np.quantile(c, [0.025, 0.975]))
     edge = float(np.quantile(c, 0.001))
     window = c
-    for _ in range(REFINE_STEPS):
+    for _ in range(steps):
         width = float(np.std(window)) / beta_sd(shape)
         inside = (r >= min(edge - 0.05 * width, lo_cap)) & (r <= max(edge + 1.1 * width, hi_cap))
         if np.sum(inside) < MIN_CORE:
@@ -127,6 +132,9 @@ def jitter_finding(residual_ns: np.ndarray, period_ns: float, class_shape: float
     if c.frames < MIN_CORE or not period_ns > 0:
         return None
     shape, window = refine(residual_ns, class_shape)
+    if window.shape[0] < MIN_SHAPE_FRAMES:
+        shape = class_shape
+        _, window = refine(residual_ns, class_shape, steps=1)
     sd = float(np.std(window))
     scale = sd / (period_ns * beta_sd(shape))
     # se of a sample sd: sd sqrt((kurtosis - 1) / (4 n)) (any distribution with a 4th moment).

@@ -20,12 +20,13 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+from cantools.database.can import Database, Signal
 
 from simdat_ids.detection.frames import EXTENDED_KEY_BIT, FrameBatch
 from simdat_ids.identify import send_types
 from simdat_ids.identify.checksums import ChecksumFinding, find_checksum
 from simdat_ids.identify.counters import CounterFinding, find_counter
-from simdat_ids.identify.jitter import JitterFinding, jitter_finding
+from simdat_ids.identify.jitter import MIN_SHAPE_FRAMES, JitterFinding, jitter_finding
 from simdat_ids.identify.send_types import GridFit
 from simdat_ids.identify.skew import SkewGroup, group_by_skew
 from simdat_vehicle.can import timing_stats
@@ -118,21 +119,29 @@ class NetworkIdentification:
         """Findings keyed by id key."""
         return {f.key: f for f in self.ids}
 
-    def profile_fragment(self) -> dict[str, Any]:
-        """Entries in the IDS profile schema's terms: periodicity settings and provenance.
+    def profile_fragment(self, database: Database | None = None) -> dict[str, Any]:
+        """Entries in the IDS profile schema's terms: integrity, periodicity, provenance.
 
-        ``periodicity.min_frames`` is the fewest frames of a cyclic id seen in training (the
-        rule needs that many to learn a period); ``provenance`` says what was found on which
-        frames.
+        ``integrity`` (needs ``database``, the DBC: entries name messages and signals): one
+        entry per id whose DBC message has a signal on exactly the bits of the found counter
+        and/or checksum, for the checksum kinds the integrity rule checks (toyota, honda,
+        autosar_e2e_p1 over the bytes before the CRC, with the data ID found). Findings the
+        schema cannot express (other CRC-8s, additive, xor, counters on no DBC signal) are
+        listed in ``provenance.network_unmapped``. ``periodicity.min_frames``: the fewest frames
+        of a cyclic id in training, at most the schema's default 20.
         """
         cyclic = [f for f in self.ids if f.timing.send_type != send_types.SEND_EVENT]
         min_frames = min((f.span.frames for f in cyclic), default=20)
+        integrity, unmapped = _integrity(self.ids, database)
         return {
+            'integrity': integrity,
             'periodicity': {'min_frames': max(2, min(20, min_frames))},
             'provenance': {
                 'network': (f'simdat_ids.identify.network on {self.span.frames} frames, '
                             f'bus time {self.span.first_ns} .. {self.span.last_ns} ns: '
-                            f'{len(self.ids)} ids, {len(cyclic)} cyclic or mixed'),
+                            f'{len(self.ids)} ids, {len(cyclic)} cyclic or mixed, '
+                            f'{len(self.ecus)} clock groups'),
+                'network_unmapped': '; '.join(unmapped) or 'none',
             },
         }
 
@@ -155,9 +164,83 @@ class NetworkIdentification:
                 'command': 'simdat identify (simdat_ids.identify.network)'}
 
 
+FIT_MAX_GAPS = 2000
+"""At most this many gaps per id go into timing_stats.fit (evenly strided)."""
 SIM_MESSAGES_PER_ID = 2
 """Size of timing_stats.fit's simulated search per real id (ecu-timing-fit uses 8: it fits
 the packaged file once; here it runs on every log, and 2 keeps it to about a second on ROAD)."""
+
+
+def _signal_bits(signal: Signal) -> frozenset[int]:
+    """Payload bits (byte x 8 + bit) a cantools signal occupies."""
+    bits = []
+    pos = signal.start
+    for _ in range(signal.length):
+        bits.append(pos)
+        if signal.byte_order == 'little_endian':
+            pos += 1
+        elif pos % 8 == 0:
+            pos += 15  # Motorola: from bit 0 of a byte on to bit 7 of the next
+        else:
+            pos -= 1
+    return frozenset(bits)
+
+
+def _counter_bits(c: CounterFinding) -> frozenset[int]:
+    if c.width <= 8:
+        return frozenset(range(c.start_bit, c.start_bit + c.width))
+    byte = c.start_bit // 8
+    high = byte - 1 if c.big_endian else byte + 1
+    return frozenset(list(range(byte * 8, byte * 8 + 8)) + list(range(high * 8, high * 8 + 8)))
+
+
+def _checksum_entry(k: ChecksumFinding, by_bits: Mapping[frozenset[int], str]
+                    ) -> dict[str, Any] | None:
+    if k.scheme == 'toyota':
+        return {'checksum': 'toyota'} if 'CHECKSUM' in by_bits.values() else None
+    if k.scheme == 'honda':
+        return {'checksum': 'honda'} if 'CHECKSUM' in by_bits.values() else None
+    if k.scheme == 'autosar_e2e_p1' and k.covered == tuple(range(k.byte)) and k.data_ids:
+        name = by_bits.get(frozenset(range(k.byte * 8, k.byte * 8 + 8)))
+        if name is not None:
+            return {'checksum': 'autosar_e2e_p1', 'checksum_signal': name,
+                    'data_id': k.data_ids[0]}
+    return None
+
+
+def _integrity(ids: tuple[IdFinding, ...], database: Database | None
+               ) -> tuple[list[dict[str, Any]], list[str]]:
+    entries: list[dict[str, Any]] = []
+    unmapped: list[str] = []
+    for f in ids:
+        if f.counter is None and f.checksum is None:
+            continue
+        message = None
+        if database is not None:
+            try:
+                message = database.get_message_by_frame_id(f.arbitration_id)
+            except KeyError:
+                message = None
+        by_bits = ({_signal_bits(s): s.name for s in message.signals}
+                   if message is not None else {})
+        entry: dict[str, Any] = {}
+        if f.checksum is not None:
+            found = _checksum_entry(f.checksum, by_bits) if message is not None else None
+            if found is None:
+                unmapped.append(f'{f.label} checksum {f.checksum.scheme} in byte '
+                                f'{f.checksum.byte}')
+            else:
+                entry.update(found)
+        if f.counter is not None:
+            name = by_bits.get(_counter_bits(f.counter))
+            if name is None:
+                unmapped.append(f'{f.label} counter bits {f.counter.start_bit}+'
+                                f'{f.counter.width} mod {f.counter.modulo}')
+            else:
+                entry.update({'counter_signal': name, 'counter_modulo': f.counter.modulo})
+        if entry and message is not None:
+            entries.append({'message': message.name, **entry})
+    return entries, unmapped
 
 
 def _timing(t: np.ndarray, grid: GridFit | None) -> TimingFinding:
@@ -181,6 +264,9 @@ def _timing_item(key: int, grid: GridFit, timing: TimingFinding) -> timing_stats
     t = grid.phase_ns + grid.measured_period_ns * grid.slot[grid.on_grid] \
         + grid.residual_ns[grid.on_grid]
     gaps = np.diff(t)
+    # timing_stats.fit compares distributions (KS); every stride-th gap of a long log gives
+    # the same quantiles at a fraction of the sorting.
+    gaps = gaps[::max(1, -(-gaps.shape[0] // FIT_MAX_GAPS))]
     return timing_stats.IdTiming('trace', key, grid.measured_period_ns * 1e-9,
                                  timing.period_ns * 1e-9, gaps / grid.measured_period_ns - 1.0,
                                  timing.skew_ppm)
@@ -209,7 +295,8 @@ def _oscillator(groups: tuple[SkewGroup, ...], template: OscillatorParams) -> Os
 
 def _per_id_classes(params: EcuTimingParams, findings: list[IdFinding]) -> EcuTimingParams:
     """Each fitted class's shape and scale log-normal from its ids' own jitter findings
-    (median shape, mean and sd of ln scale); skips and overruns stay timing_stats.fit's."""
+    (median shape of the ids with MIN_SHAPE_FRAMES, mean and sd of ln scale); skips and overruns
+    stay timing_stats.fit's."""
     classes = []
     for k, old in enumerate(params.period_classes):
         members = [f.jitter for f in findings if f.jitter is not None
@@ -218,8 +305,9 @@ def _per_id_classes(params: EcuTimingParams, findings: list[IdFinding]) -> EcuTi
             classes.append(old)
             continue
         logs = np.log([max(j.scale, 1e-9) for j in members])
+        own = [j.shape for j in members if j.core_frames >= MIN_SHAPE_FRAMES]
         classes.append(old.model_copy(update={
-            'shape': round(float(np.median([j.shape for j in members])), 3),
+            'shape': round(float(np.median(own)), 3) if own else old.shape,
             'scale_log_mean': round(min(float(np.mean(logs)), 0.0), 4),
             'scale_log_sd': round(float(np.std(logs)), 4)}))
     return params.model_copy(update={'period_classes': tuple(classes)})

@@ -138,6 +138,17 @@ def fit_grid(time_ns: np.ndarray) -> GridFit | None:
             break
         span *= 2.0
     slot, nearest = _assign(t, a, b)
+    # Final line on the core frames only: late overruns (a few % of the frames, up to tens of
+    # jitter widths late) would tilt a least-squares line by more than the jitter is wide.
+    r = t - (a + b * slot)
+    med = float(np.median(r[nearest]))
+    robust = 1.4826 * float(np.median(np.abs(r[nearest] - med)))
+    core = nearest & (np.abs(r - med) <= max(3.0 * robust, 1.0))
+    if np.sum(core) >= 3:
+        a_core, b_core, se_core = _line(slot[core].astype(np.float64), t[core])
+        if b_core > 0:
+            a, b, se = a_core, b_core, se_core
+            slot, nearest = _assign(t, a, b)
     residual = t - (a + b * slot)
     grid_slots = slot[nearest]
     spanned = int(grid_slots.max() - grid_slots.min() + 1)

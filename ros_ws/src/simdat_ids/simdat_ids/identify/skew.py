@@ -5,8 +5,11 @@ period / nominal period - 1) agree within their standard errors, while two ECUs'
 differ by tens of ppm. The per-id estimates are sorted and cut where the next one is not
 compatible with the running group: |s - mean_g| > Z x sqrt(se^2 + se_g^2 + FLOOR^2), with the
 inverse-variance mean of the group and its standard error. Z is a fixed two-sided 0.1 %
-normal quantile (no data chosen it); FLOOR allows for the period's own rounding in a trace
-stamped in whole microseconds.
+normal quantile (no data chosen it). FLOOR_PPM is what the standard errors leave out: the
+arbitration wait changes with the bus load over a drive and tilts each id's line a little
+(on the simulator's default drive, seed 42, the three SENSOR ids of one clock measure
++37.4, +37.6 and +38.6 ppm with standard errors of 0.1-0.4 ppm; `simdat run` + `simdat export`,
+then identify_network). Two ECUs must differ by more than about 2 ppm to be told apart.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import math
 from dataclasses import dataclass
 
 Z = 3.29
-FLOOR_PPM = 0.05
+FLOOR_PPM = 0.5
 
 
 @dataclass(frozen=True)
