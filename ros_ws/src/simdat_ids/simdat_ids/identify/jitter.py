@@ -25,6 +25,7 @@ from simdat_vehicle.can.timing_stats import beta_sd
 
 SHAPE_MIN, SHAPE_MAX = 0.1, 5.0
 REFINE_STEPS = 8
+SHAPE_START = 0.5
 MIN_SHAPE_FRAMES = 1000
 """Fewer residuals in the support than this: the id keeps its class's shape (a kurtosis of a
 few hundred bounded residuals, plus any arbitration wait, does not pin the shape down)."""
@@ -131,7 +132,10 @@ def jitter_finding(residual_ns: np.ndarray, period_ns: float, class_shape: float
     c = core(residual_ns)
     if c.frames < MIN_CORE or not period_ns > 0:
         return None
-    shape, window = refine(residual_ns, class_shape)
+    # The fixed point is sought from a fixed start: from a large shape the first window is
+    # wide, takes in overruns and runs off to the Gaussian end (measured on the simulator's
+    # 20 ms ids); from 0.3 or 0.5 every id of both presets lands on the same shape.
+    shape, window = refine(residual_ns, SHAPE_START)
     if window.shape[0] < MIN_SHAPE_FRAMES:
         shape = class_shape
         _, window = refine(residual_ns, class_shape, steps=1)

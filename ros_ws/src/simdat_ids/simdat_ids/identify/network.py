@@ -313,6 +313,16 @@ def _per_id_classes(params: EcuTimingParams, findings: list[IdFinding]) -> EcuTi
     return params.model_copy(update={'period_classes': tuple(classes)})
 
 
+def _class_shaped(f: IdFinding, grid: GridFit | None, params: EcuTimingParams) -> IdFinding:
+    """An id with too few residuals for its own shape, redone with its class's."""
+    if f.jitter is None or f.jitter.core_frames >= MIN_SHAPE_FRAMES or grid is None:
+        return f
+    cls = params.period_classes[timing_stats.class_of(params, grid.measured_period_ns * 1e-9)]
+    jit = jitter_finding(grid.residual_ns[grid.on_grid], grid.measured_period_ns, cls.shape,
+                         grid.skipped_slots, grid.slots_spanned)
+    return replace(f, jitter=jit)
+
+
 def identify_network(batch: FrameBatch, train_end_ns: int | None = None
                      ) -> NetworkIdentification:
     """Identify every id of ``batch`` on its frames before ``train_end_ns`` [ns] (all if None).
@@ -371,5 +381,6 @@ def identify_network(batch: FrameBatch, train_end_ns: int | None = None
         findings.append(replace(finding, jitter=jit, ecu=ecu_of.get(finding.key)))
     if params is not None:
         params = _per_id_classes(params, findings)
+        findings = [_class_shaped(f, g, params) for f, (_, g) in zip(findings, base, strict=True)]
     whole = FrameSpan(int(batch.time_ns.min()), int(batch.time_ns.max()), n)
     return NetworkIdentification(tuple(findings), whole, train_end_ns, groups, params)
