@@ -135,7 +135,9 @@ def verify_suite(suite_dir: Path, subset: int | None = None,
     if spec.digest != suite.definition_sha256:
         raise SuiteMismatch(f'{suite_dir}: {SUITE_MANIFEST}: definition does not match '
                             'definition_sha256')
-    with tempfile.TemporaryDirectory(prefix='simdat-suite-verify-') as scratch:
+    # A remote scheduler's workers write the regenerated runs: beside the suite (shared).
+    where = None if scheduler is None else suite_dir.resolve().parent
+    with tempfile.TemporaryDirectory(prefix='simdat-suite-verify-', dir=where) as scratch:
         plan = plan_suite(spec, Path(scratch))
         planned = {p.run_id: p for p in plan.runs}
         entries = {r['run_id']: r for r in doc['runs']}
