@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -261,3 +262,31 @@ def test_a_node_outside_the_project_joins_the_graph_as_an_ids_client(
     alone = run_local(replace(cfg, output_dir=tmp_path / 'alone', clients=base))
     other = read_manifest(Path(alone['run_dir']))['streams']
     assert {k: v for k, v in streams.items() if k != '/simdat/my_ids/state'} == other
+
+
+def test_schema_shows_the_detector_key() -> None:
+    from simdat_supervisor.cli.schema import scenario_schema
+
+    schema = scenario_schema()
+    ids = schema['$defs']['IdsSection']['properties']
+    assert 'detector' in ids and 'Plug-in detectors' in ids['detector']['description']
+    accepted = json.dumps(ids['detector'])
+    assert '"string"' in accepted and 'DetectorEntry' in accepted and '"array"' in accepted
+    assert sorted(schema['$defs']['DetectorEntry']['properties']) == [
+        'name', 'params', 'plugin', 'train', 'train_s']
+
+
+@pytest.mark.parametrize('ids, message', [
+    ('{detector: [interval, interval]}', "ids.detector: detector 'ids_interval' is listed twice"),
+    ('{detector: {plugin: interval, name: Bad}}', 'ids.detector[0].name: '),
+    ('{detector: {plugin: interval, train: x, train_s: 1.0}}', 'give train or train_s, not both'),
+    ('{detector: {plugin: interval, train: nosuch_run}}', 'nosuch_run: no such run folder'),
+])
+def test_bad_detector_entries_are_one_line(tmp_path: Path, ids: str, message: str) -> None:
+    scenario = _scenario(tmp_path, ids)
+    result = subprocess.run([sys.executable, '-m', 'simdat_supervisor.cli', 'run',
+                             '--scenario', str(scenario), '--mode', 'inprocess',
+                             '--out', str(tmp_path / 'r')], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 2 and result.stderr.count('\n') == 1, result.stderr
+    assert result.stderr.startswith('error: ') and message in result.stderr, result.stderr

@@ -97,9 +97,16 @@ class IdsSection(ConfigModel):
     """Profile YAML (default: the packaged simdat_profile.yaml)."""
     secoc_key: str | None = None
     """AES-128 SecOC key, 32 hex digits (default: the test key of simdat_vehicle.can.secoc)."""
-    detector: DetectorItem | list[DetectorItem] | None = None
+    detector: list[DetectorEntry] | None = None
     """Plug-in detectors beside the built-in rules (client ids), each a client ids_<x> with
     its own alert stream /simdat/ids_<x>/state: a name or module:Class, a mapping, or a list."""
+
+    @field_validator('detector', mode='before',
+                     json_schema_input_type=DetectorItem | list[DetectorItem] | None)
+    @classmethod
+    def _as_entries(cls, value: Any) -> Any:
+        items = value if isinstance(value, list) else [] if value is None else [value]
+        return [{'plugin': v} if isinstance(v, str) else v for v in items]
 
     @field_validator('secoc_key')
     @classmethod
@@ -116,9 +123,8 @@ class IdsSection(ConfigModel):
 
     @field_validator('detector')
     @classmethod
-    def _distinct_names(cls, value: DetectorItem | list[DetectorItem] | None
-                        ) -> DetectorItem | list[DetectorItem] | None:
-        items = value if isinstance(value, list) else [] if value is None else [value]
+    def _distinct_names(cls, value: list[DetectorEntry] | None) -> list[DetectorEntry] | None:
+        items = value or []
         if len(items) > MAX_DETECTORS:
             raise ValueError(f'{len(items)} detectors, at most {MAX_DETECTORS}')
         names = [str(_entry(i).name) for i in items]
@@ -131,10 +137,8 @@ class IdsSection(ConfigModel):
         return value
 
 
-def _entry(item: DetectorItem) -> DetectorEntry:
-    """A list item as an entry with its name filled in (rules: the built-in client ids)."""
-    if isinstance(item, str):
-        item = DetectorEntry(plugin=item)
+def _entry(item: DetectorEntry) -> DetectorEntry:
+    """An entry with its name filled in (rules: the built-in client ids)."""
     if item.name is None:
         name = BUILTIN_CLIENT if item.plugin == 'rules' else default_name(item.plugin)
         item = item.model_copy(update={'name': name})
@@ -182,10 +186,8 @@ def ids_config(scenario: ScenarioConfig | None) -> IdsConfig:
         return packaged(default) if value is None else (base / value).resolve()
 
     key = DEFAULT_TEST_KEY if section.secoc_key is None else bytes.fromhex(section.secoc_key)
-    items = section.detector if isinstance(section.detector, list) else \
-        [] if section.detector is None else [section.detector]
     detectors = []
-    for item in map(_entry, items):
+    for item in map(_entry, section.detector or []):
         assert item.name is not None  # filled in by _entry
         if item.name == BUILTIN_CLIENT:
             continue  # the built-in rules: the ids client itself
