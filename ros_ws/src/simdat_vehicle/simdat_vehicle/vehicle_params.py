@@ -348,7 +348,10 @@ def load_preset(name: str = DEFAULT_PRESET) -> VehicleParams:
 
 
 def preset_path(name: str) -> Path:
-    """The file of the preset called ``name`` (see PRESETS)."""
+    """The file of the preset called ``name`` (see PRESETS), or ``name`` itself when it is the
+    path of a preset YAML (``.yaml``/``.yml``)."""
+    if name not in PRESETS and name.lower().endswith(('.yaml', '.yml')):
+        return Path(name)
     try:
         return PRESETS[name]
     except KeyError as err:

@@ -172,8 +172,11 @@ class ScenarioConfig(ConfigModel):
     lead: LeadConfig = LeadConfig()
     weather: WeatherConfig = WeatherConfig()
     events: Items[EventConfig] = ()
-    vehicle: Literal['golf7_1.4tsi_dsg', 'rav4_2018_2.5'] = 'golf7_1.4tsi_dsg'
-    """Vehicle preset (simdat_vehicle.vehicle_params.PRESETS) whose model and DBC the ECUs use."""
+    vehicle: str = Field('golf7_1.4tsi_dsg', min_length=1, max_length=4096)
+    """Vehicle preset whose model and DBC the ECUs use: a name of
+    simdat_vehicle.vehicle_params.PRESETS, or the path of a preset YAML (``.yaml``/``.yml``,
+    absolute or from the working directory; e.g. one ``simdat identify --preset-out``
+    wrote)."""
     bus: BusConfig = BusConfig()
     attacks: Items[dict[str, Any]] = ()
     """Raw attack entries; validated by simdat_ids.attacks.schema at run preparation."""
@@ -185,6 +188,16 @@ class ScenarioConfig(ConfigModel):
     @classmethod
     def _null_is_empty_list(cls, value: Any) -> Any:
         return [] if value is None else value
+
+    @field_validator('vehicle')
+    @classmethod
+    def _known_vehicle(cls, value: str) -> str:
+        from simdat_vehicle.vehicle_params import PRESETS
+
+        if value not in PRESETS and not value.lower().endswith(('.yaml', '.yml')):
+            raise ValueError(f'expected one of {", ".join(sorted(PRESETS))} or the path of a '
+                             f'preset .yaml, got {value!r}')
+        return value
 
     @field_validator('ids', mode='before')
     @classmethod
