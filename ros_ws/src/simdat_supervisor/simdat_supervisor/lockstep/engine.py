@@ -7,11 +7,12 @@ data only, in a fixed order, so the recording does not depend on the transport.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping, Protocol
 
 from simdat_supervisor.can.forensic_bus import BusWindow, ForensicBus
 from simdat_supervisor.errors import SimdatError
+from simdat_supervisor.lockstep.tick_phases import TickPhases
 from simdat_vehicle.can.frame import CanFrame
 from simdat_vehicle.protocol.step import SequencedClient, StepClient, StepRequest, StepResult
 from simdat_vehicle.protocol.world import WorldState
@@ -79,7 +80,8 @@ class LockstepEngine:
                  transport: Transport, clients: tuple[str, ...], bus: ForensicBus,
                  recorder: Recorder, suspended_senders: frozenset[str] = frozenset(),
                  rx_filters: Mapping[str, frozenset[int] | None] | None = None,
-                 scenario_digest: str = '') -> None:
+                 scenario_digest: str = '', actor_clients: frozenset[str] | None = None,
+                 phases: TickPhases | None = None) -> None:
         self.seed = seed
         self.scenario_digest = scenario_digest  # sent with every request, checked in the acks
         self.tick_period_ns = tick_period_ns
@@ -91,6 +93,10 @@ class LockstepEngine:
         self.suspended_senders = suspended_senders
         # Each client receives the delivered frames its acceptance filter passes (None: all).
         self.rx_filters = dict(rx_filters or {})
+        # Lean requests: only these clients get the world's actors (None: every client); the
+        # others get the same snapshot without them, which they never read.
+        self.actor_clients = actor_clients
+        self.phases = phases  # a benchmark's per-phase wall times; None measures nothing
         self.committed_ticks = 0
         # (first tick, end tick, victim client) of bus-off attacks the bus carries out
         self.bus_off_schedule: tuple[tuple[int, int, str], ...] = ()
@@ -108,16 +114,26 @@ class LockstepEngine:
         """
         rx: tuple[CanFrame, ...] = ()
         brake_decel_mps2 = 0.0
-        pending = _Once()
+        pending: Callable[[], None] = _Once()
+        phases = self.phases
         try:
             for tick in range(ticks):
                 if should_stop():
                     break
+                start = phases.clock() if phases is not None else 0.0
                 world = self.backend.step(tick, brake_decel_mps2)
+                timed = None
+                if phases is not None:
+                    pending = timed = _Timed(phases, pending, start)
                 results = self.transport.step_all(self._requests(tick, world, rx), pending)
                 pending()  # a transport that never called it still writes tick k - 1 first
+                acked = phases.clock() if phases is not None else 0.0
                 commit = self._commit(tick, world, results)
                 self.committed_ticks = tick + 1
+                if phases is not None and timed is not None:
+                    phases.add('wait', acked - timed.waited_from)
+                    phases.add('commit', phases.clock() - acked)
+                    phases.ticks = tick + 1
                 pending = _Once(self._write, commit, on_commit)
                 rx = commit.window.frames
                 brake = results.get('brake')
@@ -134,12 +150,15 @@ class LockstepEngine:
 
     def _requests(self, tick: int, world: WorldState,
                   rx: tuple[CanFrame, ...]) -> dict[str, StepRequest]:
+        lean = world if self.actor_clients is None or not world.actors else replace(
+            world, actors=())
         requests = {}
         for name in self.clients:
             accepted = self.rx_filters.get(name)
             frames = rx if accepted is None else tuple(
                 f for f in rx if f.arbitration_id in accepted)
-            requests[name] = StepRequest(tick, self.seed, self.tick_period_ns, world, frames,
+            view = world if self.actor_clients is None or name in self.actor_clients else lean
+            requests[name] = StepRequest(tick, self.seed, self.tick_period_ns, view, frames,
                                          self.scenario_digest)
         return requests
 
@@ -183,3 +202,25 @@ class _Once:
         func, self._func = self._func, None
         if func is not None:
             func(*self._args)
+
+
+class _Timed:
+    """The deferred write of the last commit, timed; it runs once the requests are out."""
+
+    def __init__(self, phases: TickPhases, write: Callable[[], None], start: float) -> None:
+        self._phases = phases
+        self._write = write
+        self._start = start
+        self._stepped = phases.clock()
+        phases.add('backend', self._stepped - start)
+        self.waited_from = -1.0  # when the wait for the acks began (after the write)
+
+    def __call__(self) -> None:
+        if self.waited_from >= 0.0:
+            return
+        sent = self._phases.clock()
+        self._phases.add('send', sent - self._stepped)
+        self._write()
+        self.waited_from = self._phases.clock()
+        # The write overlaps the clients' compute: it counts as write, not as wait.
+        self._phases.add('write', self.waited_from - sent)

@@ -29,6 +29,7 @@ from simdat_msgs.msg import WorldState as WorldStateMsg
 from simdat_supervisor.can.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE
 from simdat_supervisor.errors import ConfigError, SimdatError, StallError
 from simdat_supervisor.lockstep.engine import Commit
+from simdat_supervisor.lockstep.tick_phases import TickPhases
 from simdat_supervisor.recording.recorder import CLOCK_TOPIC, FRAMES_TOPIC, WORLD_TOPIC
 from simdat_supervisor.ros.transport import (
     STALL_POLICIES,
@@ -288,11 +289,15 @@ def main(args: list[str] | None = None) -> None:
                 ticks[0] = commit.world.tick + 1
                 progress.update(ticks[0])
 
-            start = time.monotonic()  # wall time for the summary only; never recorded
-            outcome = execute_run(config, transport, on_commit, guard)
+            # Wall and CPU time for the summary only (bench/lockstep.py); never recorded.
+            phases = TickPhases(time.perf_counter)
+            start, cpu_start = time.monotonic(), time.process_time()
+            outcome = execute_run(config, transport, on_commit, guard, phases)
             wall_s = time.monotonic() - start
             ticks[0] = outcome.ticks_committed
-            print(SUMMARY_PREFIX + json.dumps(_summary(outcome, wall_s)), flush=True)
+            print(SUMMARY_PREFIX + json.dumps({
+                **_summary(outcome, wall_s), 'phases_ms': phases.per_tick_ms(),
+                'supervisor_cpu_s': time.process_time() - cpu_start}), flush=True)
             log.info(f'committed {outcome.ticks_committed} ticks in {wall_s:.2f} s wall')
             if outcome.interrupted:
                 log.warning(f'{outcome.interrupted}: stopped after {outcome.ticks_committed} of '

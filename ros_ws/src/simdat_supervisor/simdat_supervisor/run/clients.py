@@ -40,6 +40,7 @@ class ClientSpec:
     state_class: type
     factory: Callable[..., StepClient[Any]]  # (scenario, **client_params(config)[name])
     rx_ids: frozenset[int] | None = None  # CAN ids the client reads; None: every frame
+    actors: bool = False  # the client reads the world's actors (the others get none)
 
     @property
     def service_name(self) -> str:
@@ -65,7 +66,8 @@ CLIENTS: dict[str, ClientSpec] = {spec.name: spec for spec in (
                'simdat_msgs/msg/PowertrainState', PowertrainState, PowertrainEcu,
                PowertrainEcu.rx_ids),
     ClientSpec('sensor', 'simdat_vehicle', 'sensor', 'simdat_msgs/srv/SensorStep',
-               'simdat_msgs/msg/SensorState', SensorState, SensorEcu, SensorEcu.rx_ids),
+               'simdat_msgs/msg/SensorState', SensorState, SensorEcu, SensorEcu.rx_ids,
+               actors=True),
 )}
 
 DEFAULT_CLIENTS = ('brake', 'bus', 'ids', 'powertrain', 'sensor')

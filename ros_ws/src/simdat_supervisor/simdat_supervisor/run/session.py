@@ -20,6 +20,7 @@ from simdat_supervisor.can.forensic_bus import ForensicBus
 from simdat_supervisor.can.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE, parse_can_options
 from simdat_supervisor.errors import ConfigError, RecordingError
 from simdat_supervisor.lockstep.engine import Commit, LockstepEngine, Transport
+from simdat_supervisor.lockstep.tick_phases import TickPhases
 from simdat_supervisor.recording.manifest import file_sha256, write_manifest
 from simdat_supervisor.recording.recorder import BAG_FOLDER, RunRecorder, run_info
 from simdat_supervisor.run.clients import CLIENTS, DEFAULT_CLIENTS, IDS_CLIENT_NAME, client_specs
@@ -176,8 +177,11 @@ def make_bus(config: RunConfig, scenario: ScenarioConfig) -> tuple[
 
 def execute_run(config: RunConfig, transport: Transport,
                 on_commit: Callable[[Commit], None] | None = None,
-                guard: InterruptGuard | None = None) -> RunOutcome:
+                guard: InterruptGuard | None = None,
+                phases: TickPhases | None = None) -> RunOutcome:
     """Run ``config`` through ``transport``; the recording is finalised on every exit path.
+
+    ``phases`` (a benchmark's) collects the supervisor's wall time per phase of the tick.
 
     SIGINT / SIGTERM stop the run at the next tick boundary (``guard``; give the one the
     transport polls while it waits): the manifest then says ``complete: false`` with the
@@ -212,7 +216,8 @@ def execute_run(config: RunConfig, transport: Transport,
         backend=make_backend(scenario, config.seed), transport=transport,
         clients=tuple(s.name for s in specs), bus=bus,
         recorder=recorder, rx_filters={spec.name: spec.rx_ids for spec in specs},
-        scenario_digest=run_scenario_digest(config))
+        scenario_digest=run_scenario_digest(config),
+        actor_clients=frozenset(spec.name for spec in specs if spec.actors), phases=phases)
     engine.bus_off_schedule = bus_off
     with guard:
         try:
