@@ -8,14 +8,12 @@ import time
 from typing import Any, Callable, Mapping
 
 from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters
 from rclpy.client import Client
 from rclpy.executors import Executor
 from rclpy.node import Node
-from rclpy.parameter_client import AsyncParameterClient
 from rclpy.task import Future
 
-from simdat_msgs.msg import CanFrame as CanFrameMsg
-from simdat_msgs.msg import WorldState as WorldStateMsg
 from simdat_supervisor.errors import ConfigError, SimdatError, StallError
 from simdat_supervisor.run.clients import ClientSpec
 from simdat_supervisor.run.interrupt import RunInterrupted
@@ -27,7 +25,12 @@ from simdat_vehicle.protocol.step import (
     check_ack,
     check_scenario_digest,
 )
-from simdat_vehicle.ros.msg_conversion import from_msg, to_msg
+from simdat_vehicle.ros.msg_conversion import (
+    frame_from_msg,
+    frame_to_msg,
+    from_msg,
+    world_to_msg,
+)
 from simdat_vehicle.ros.step_service_node import DIGEST_PARAM
 
 STALL_POLICIES = ('wait', 'abort')
@@ -105,6 +108,7 @@ class RosTransport:
         self._clients: dict[str, Client] = {
             spec.name: node.create_client(service_class(spec.service_type), spec.service_name)
             for spec in specs}
+        self._messages: dict[str, Any] = {}   # one request message per client, reused
 
     def missing_services(self) -> list[str]:
         """Clients whose step service is not available yet."""
@@ -121,17 +125,25 @@ class RosTransport:
         its client name). A client whose parameter service does not answer within
         ``timeout_s`` (a remapped node name) is checked by its first acknowledgement instead.
         """
-        askers = {spec.name: AsyncParameterClient(self._node, f'/{spec.name}')
+        # One get_parameters client per node, destroyed after the check: left alive, every
+        # spin of the run would wait on it (an AsyncParameterClient would leave six).
+        askers = {spec.name: self._node.create_client(GetParameters,
+                                                      f'/{spec.name}/get_parameters')
                   for spec in self._specs}
         futures: dict[str, Future] = {}
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            for name, asker in askers.items():
-                if name not in futures and asker.services_are_ready():
-                    futures[name] = asker.get_parameters([DIGEST_PARAM])
-            if len(futures) == len(askers) and all(f.done() for f in futures.values()):
-                break
-            self._executor.spin_once(timeout_sec=_SPIN_SLICE_S)
+        try:
+            while time.monotonic() < deadline:
+                for name, asker in askers.items():
+                    if name not in futures and asker.service_is_ready():
+                        futures[name] = asker.call_async(
+                            GetParameters.Request(names=[DIGEST_PARAM]))
+                if len(futures) == len(askers) and all(f.done() for f in futures.values()):
+                    break
+                self._executor.spin_once(timeout_sec=_SPIN_SLICE_S)
+        finally:
+            for asker in askers.values():
+                self._node.destroy_client(asker)
         for name in sorted(futures):
             future = futures[name]
             values = future.result().values if future.done() else []
@@ -144,22 +156,32 @@ class RosTransport:
     def step_all(self, requests: Mapping[str, StepRequest],
                  while_waiting: Callable[[], None] = lambda: None
                  ) -> dict[str, StepResult[Any]]:
-        """Send every step request concurrently and spin until every response (the ack) is in."""
+        """Send every step request concurrently and spin until every response (the ack) is in.
+
+        Each world view (with or without the actors, see LockstepEngine) and each rx frame is
+        converted once per tick; each client's request message is reused from tick to tick
+        (rclpy serialises it inside ``call_async``).
+        """
         first = requests[self._specs[0].name]
-        world = to_msg(first.world, WorldStateMsg, first.time_ns)  # one snapshot for all
+        worlds: dict[int, Any] = {}
         converted: dict[CanFrame, Any] = {}
         futures: dict[str, Future] = {}
         for spec in self._specs:
             request = requests[spec.name]
             client = self._clients[spec.name]
-            msg = client.srv_type.Request()
+            msg = self._messages.get(spec.name)
+            if msg is None:
+                msg = self._messages[spec.name] = client.srv_type.Request()
             msg.tick = request.tick
             msg.seed = request.seed
             msg.tick_period_ns = request.tick_period_ns
             msg.scenario_digest = request.scenario_digest
+            world = worlds.get(id(request.world))
+            if world is None:
+                world = worlds[id(request.world)] = world_to_msg(request.world, request.time_ns)
             msg.world = world
             msg.rx_frames = [converted[f] if f in converted else
-                             converted.setdefault(f, to_msg(f, CanFrameMsg))
+                             converted.setdefault(f, frame_to_msg(f))
                              for f in request.rx_frames]
             futures[spec.name] = client.call_async(msg)
         while_waiting()  # the previous commit is written while the clients compute
@@ -205,5 +227,5 @@ class RosTransport:
         if response.tick != tick:
             raise SimdatError(f'{spec.name}: acknowledgement for tick {response.tick}, '
                               f'expected {tick}')
-        frames = tuple(from_msg(frame, CanFrame) for frame in response.tx_frames)
+        frames = tuple(map(frame_from_msg, response.tx_frames))
         return StepResult(frames, from_msg(response.state, spec.state_class))

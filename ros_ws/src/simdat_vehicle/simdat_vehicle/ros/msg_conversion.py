@@ -12,7 +12,15 @@ import typing
 from functools import lru_cache
 from typing import Any, Callable
 
+from builtin_interfaces.msg import Time
+from std_msgs.msg import Header
+
+from simdat_msgs.msg import Actor as ActorMsg
+from simdat_msgs.msg import CanFrame as CanFrameMsg
+from simdat_msgs.msg import WorldState as WorldStateMsg
+from simdat_vehicle.can.frame import CanFrame
 from simdat_vehicle.protocol.conversion import to_dataclass
+from simdat_vehicle.protocol.world import Actor, WorldState
 
 NS_PER_S = 1_000_000_000
 
@@ -82,3 +90,51 @@ def to_msg(obj: Any, msg_type: type, stamp_ns: int = 0) -> Any:
 def from_msg(msg: Any, dc_type: type) -> Any:
     """Build a core dataclass instance of ``dc_type`` from a message."""
     return to_dataclass(msg, dc_type)
+
+
+# The types of every step request and acknowledgement, written out field by field: the
+# reflective path above costs several times as much per frame, on every tick of every client.
+# tests/test_node_requests.py checks both paths give equal messages and dataclasses.
+
+def frame_to_msg(frame: CanFrame) -> Any:
+    """simdat_msgs/CanFrame of a core frame (same fields as ``to_msg(frame, CanFrameMsg)``)."""
+    return CanFrameMsg(tick=int(frame.tick), queued_time_ns=int(frame.queued_time_ns),
+                       bus_time_ns=int(frame.bus_time_ns),
+                       arbitration_id=int(frame.arbitration_id),
+                       is_extended_id=bool(frame.is_extended_id), dlc=len(frame.data),
+                       data=bytes(frame.data), sender=str(frame.sender))
+
+
+def frame_from_msg(msg: Any) -> CanFrame:
+    """The core frame of a simdat_msgs/CanFrame (as ``from_msg(msg, CanFrame)``)."""
+    return CanFrame(int(msg.arbitration_id), bytes(msg.data), bool(msg.is_extended_id),
+                    str(msg.sender), int(msg.tick), int(msg.queued_time_ns),
+                    int(msg.bus_time_ns))
+
+
+def world_to_msg(world: WorldState, stamp_ns: int) -> Any:
+    """simdat_msgs/WorldState of a snapshot, stamped ``stamp_ns`` [ns] (as ``to_msg``)."""
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return WorldStateMsg(
+        header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id='map'),
+        tick=int(world.tick), ego_x_m=float(world.ego_x_m),
+        ego_speed_mps=float(world.ego_speed_mps), ego_accel_mps2=float(world.ego_accel_mps2),
+        road_grade_rad=float(world.road_grade_rad), lead_present=bool(world.lead_present),
+        lead_range_m=float(world.lead_range_m),
+        lead_range_rate_mps=float(world.lead_range_rate_mps),
+        rain_mm_h=float(world.rain_mm_h), fog_visibility_m=float(world.fog_visibility_m),
+        actors=[ActorMsg(id=int(a.id), x_m=float(a.x_m), y_m=float(a.y_m),
+                         speed_mps=float(a.speed_mps), heading_rad=float(a.heading_rad),
+                         length_m=float(a.length_m), lane_index=int(a.lane_index))
+                for a in world.actors])
+
+
+def world_from_msg(msg: Any) -> WorldState:
+    """The snapshot of a simdat_msgs/WorldState (as ``from_msg(msg, WorldState)``)."""
+    return WorldState(
+        int(msg.tick), float(msg.ego_x_m), float(msg.ego_speed_mps), float(msg.ego_accel_mps2),
+        float(msg.road_grade_rad), bool(msg.lead_present), float(msg.lead_range_m),
+        float(msg.lead_range_rate_mps), float(msg.rain_mm_h), float(msg.fog_visibility_m),
+        tuple(Actor(int(a.id), float(a.x_m), float(a.y_m), float(a.speed_mps),
+                    float(a.heading_rad), float(a.length_m), int(a.lane_index))
+              for a in msg.actors))

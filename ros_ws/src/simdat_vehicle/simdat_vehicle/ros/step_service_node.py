@@ -22,14 +22,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import RunEnd
-from simdat_vehicle.can.frame import CanFrame
 from simdat_vehicle.errors import VehicleError
 from simdat_vehicle.protocol.step import SequencedClient, StepClient, StepRequest
-from simdat_vehicle.protocol.world import WorldState
 from simdat_vehicle.ros import node_params
-from simdat_vehicle.ros.msg_conversion import from_msg, to_msg
+from simdat_vehicle.ros.msg_conversion import (
+    frame_from_msg,
+    frame_to_msg,
+    to_msg,
+    world_from_msg,
+)
 from simdat_vehicle.ros.node_params import ParamSpec
 from simdat_vehicle.scenario.config import DEFAULT_SCENARIO_PATH, load_scenario
 from simdat_vehicle.scenario.digest import scenario_digest
@@ -138,11 +140,11 @@ class StepServiceNode(Node):
         try:
             step_request = StepRequest(
                 tick=request.tick, seed=request.seed, tick_period_ns=request.tick_period_ns,
-                world=from_msg(request.world, WorldState),
-                rx_frames=tuple(from_msg(f, CanFrame) for f in request.rx_frames),
+                world=world_from_msg(request.world),
+                rx_frames=tuple(map(frame_from_msg, request.rx_frames)),
                 scenario_digest=request.scenario_digest)
             result = self._client.step(step_request)
-            response.tx_frames = [to_msg(f, CanFrameMsg) for f in result.tx_frames]
+            response.tx_frames = list(map(frame_to_msg, result.tx_frames))
             response.state = to_msg(result.state, self._state_msg_type, step_request.time_ns)
         except Exception as err:  # any bad request is answered, never fatal to the node
             response.tx_frames = []

@@ -1,0 +1,57 @@
+"""The written-out converters of the step path give what the reflective ones give."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from simdat_msgs.msg import CanFrame as CanFrameMsg
+from simdat_msgs.msg import WorldState as WorldStateMsg
+from simdat_vehicle.can.frame import CanFrame
+from simdat_vehicle.protocol.world import Actor, WorldState
+from simdat_vehicle.ros.msg_conversion import (
+    frame_from_msg,
+    frame_to_msg,
+    from_msg,
+    to_msg,
+    world_from_msg,
+    world_to_msg,
+)
+
+FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
+FRAMES = st.builds(
+    CanFrame, arbitration_id=st.integers(0, 0x7FF), data=st.binary(max_size=8),
+    is_extended_id=st.just(False), sender=st.text(max_size=12), tick=st.integers(0, 2 ** 40),
+    queued_time_ns=st.integers(0, 2 ** 62), bus_time_ns=st.integers(-1, 2 ** 62))
+ACTORS = st.builds(Actor, id=st.integers(0, 2 ** 32 - 1), x_m=FLOATS, y_m=FLOATS,
+                   speed_mps=FLOATS, heading_rad=FLOATS, length_m=FLOATS,
+                   lane_index=st.integers(-2 ** 31, 2 ** 31 - 1))
+WORLDS = st.builds(WorldState, tick=st.integers(0, 2 ** 40), ego_x_m=FLOATS,
+                   ego_speed_mps=FLOATS, ego_accel_mps2=FLOATS, road_grade_rad=FLOATS,
+                   lead_present=st.booleans(), lead_range_m=FLOATS,
+                   lead_range_rate_mps=FLOATS, rain_mm_h=FLOATS, fog_visibility_m=FLOATS,
+                   actors=st.lists(ACTORS, max_size=4).map(tuple))
+
+
+def _same(a: object, b: object) -> bool:
+    """Field-wise equality with NaN equal to NaN (repr keeps every float exactly)."""
+    return repr(a) == repr(b)
+
+
+@given(FRAMES)
+def test_frames_convert_as_the_reflective_path(frame: CanFrame) -> None:
+    fast, slow = frame_to_msg(frame), to_msg(frame, CanFrameMsg)
+    assert fast == slow
+    assert frame_from_msg(fast) == from_msg(slow, CanFrame) == frame
+
+
+@given(WORLDS, st.integers(0, 2 ** 62))
+def test_worlds_convert_as_the_reflective_path(world: WorldState, stamp_ns: int) -> None:
+    fast, slow = world_to_msg(world, stamp_ns), to_msg(world, WorldStateMsg, stamp_ns)
+    assert _same(fast, slow)
+    back = world_from_msg(fast)
+    assert _same(back, from_msg(slow, WorldState))
+    assert _same(back, world)
+    assert math.isnan(back.lead_range_m) == math.isnan(world.lead_range_m)
