@@ -231,19 +231,19 @@ def measure(scenario: Path = SCENARIO, duration_s: float = 10.0, *,
             'repeat': repeat, 'rows': rows, 'identical': len(digests) == 1}
 
 
-def _from_tree(tree: Path, args: argparse.Namespace) -> dict[str, Any]:
+def _from_tree(tree: Path, args: argparse.Namespace, domain_id: int) -> dict[str, Any]:
     """This script run against another checkout's environment and packages."""
     scenario = tree / args.scenario.resolve().relative_to(ROOT) \
         if args.scenario.resolve().is_relative_to(ROOT) else args.scenario
     command = (f'. {tree}/tools/env.sh && python {Path(__file__).resolve()} --json '
                f'--scenario {scenario} --duration {args.duration} --configs {args.configs} '
-               f'--repeat {args.repeat} --domain-id {args.domain_id + 50}')
+               f'--repeat {args.repeat} --domain-id {domain_id}')
     done = subprocess.run(['bash', '-c', command], capture_output=True, text=True,
                           cwd=tree, check=False)
     lines = [line for line in done.stdout.splitlines() if line.startswith('{')]
     if done.returncode != 0 or not lines:
-        raise SystemExit(f'error: {tree}: bench failed (code {done.returncode}): '
-                         f'{done.stderr.strip().splitlines()[-1:] or "no output"}')
+        tail = '\n'.join(done.stderr.strip().splitlines()[-20:]) or 'no output'
+        raise SystemExit(f'error: {tree}: bench failed (code {done.returncode}):\n{tail}')
     return json.loads(lines[-1])
 
 
@@ -288,7 +288,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--json', action='store_true', help='print one JSON line')
     args = parser.parse_args(argv)
     configurations = tuple(c for c in args.configs.split(',') if c)
-    results = [(str(tree), _from_tree(tree.resolve(), args)) for tree in args.tree]
+    # ROS_DOMAIN_ID must stay <= 232: the other trees count down from --domain-id.
+    results = [(str(tree), _from_tree(tree.resolve(), args, args.domain_id - 10 * (i + 1)))
+               for i, tree in enumerate(args.tree)]
     results.append((str(ROOT), measure(args.scenario.resolve(), args.duration,
                                        configurations=configurations, repeat=args.repeat,
                                        domain_id=args.domain_id)))
