@@ -16,8 +16,9 @@ first and last progress line (lockstep) or over the run (in-process): on a share
 moves much less with the load than the wall time. The phases (lockstep.tick_phases) are the
 supervisor's wall ms per tick: backend step, send the requests, write the last commit while
 the clients compute, wait for the rest of the acks, commit. ``--json`` prints one JSON line
-(``measure``'s dict, or {'trees': [...]} with --tree). Prints figures only; the recordings of
-every row of one tree must be byte-identical (checked and printed).
+(``measure_configurations``'s dict, or {'trees': [...]} with --tree). Prints figures only;
+the recordings of every row of one tree must be byte-identical (checked and printed).
+``measure(config, domain_id=N)`` is one lockstep run's figures (bench/scaling.py uses it).
 """
 
 from __future__ import annotations
@@ -101,7 +102,21 @@ class _CpuSampler:
         return out
 
 
-def _lockstep(config: RunConfig, domain_id: int, env: dict[str, str]) -> dict[str, Any] | None:
+def measure(config: RunConfig, *, domain_id: int = 211,
+            env: dict[str, str] | None = None) -> dict[str, Any] | None:
+    """One lockstep run of ``config`` (the graph in separate processes) and its figures.
+
+    Returns the supervisor's summary (``run_dir``, ``ticks``, ``simulated_s``, ``wall_s`` [s],
+    ``recording_sha256``, and from this tree on ``phases_ms``: the supervisor's wall ms per
+    tick of backend, send, wait, write, commit) plus ``cpu_ms_per_tick``: CPU ms per tick of
+    every process and their ``total``; None if the run aborted on a stall. ``domain_id``: the
+    graph's ROS_DOMAIN_ID (<= 232, one per concurrent graph); ``env``: extra environment of
+    the nodes. bench/scaling.py calls it as ``measure(config, domain_id=N)``.
+    """
+    return lockstep(config, domain_id, env or {})
+
+
+def lockstep(config: RunConfig, domain_id: int, env: dict[str, str]) -> dict[str, Any] | None:
     """One lockstep run: its summary plus 'cpu_ms_per_tick', or None if it aborted on a stall."""
     sampler = _CpuSampler()
     with LockstepGraph(config, domain_id=domain_id, env=env, log=sampler.log) as graph:
@@ -155,7 +170,7 @@ def _median_run(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return ordered[(len(ordered) - 1) // 2]
 
 
-def measure(scenario: Path = SCENARIO, duration_s: float = 10.0, *,
+def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, *,
             configurations: tuple[str, ...] = ('inprocess', 'lockstep'),
             clients: tuple[str, ...] | None = None, seed: int = 42, repeat: int = 1,
             domain_id: int = 211) -> dict[str, Any]:
@@ -200,7 +215,7 @@ def measure(scenario: Path = SCENARIO, duration_s: float = 10.0, *,
                     break
                 env = {'SIMDAT_EXECUTOR': 'events'} if configuration == 'events' else {}
                 try:
-                    summary = _lockstep(config, next_domain, env)
+                    summary = lockstep(config, next_domain, env)
                 finally:
                     next_domain += 1
                     if stress is not None:
@@ -291,9 +306,9 @@ def main(argv: list[str] | None = None) -> None:
     # ROS_DOMAIN_ID must stay <= 232: the other trees count down from --domain-id.
     results = [(str(tree), _from_tree(tree.resolve(), args, args.domain_id - 10 * (i + 1)))
                for i, tree in enumerate(args.tree)]
-    results.append((str(ROOT), measure(args.scenario.resolve(), args.duration,
-                                       configurations=configurations, repeat=args.repeat,
-                                       domain_id=args.domain_id)))
+    results.append((str(ROOT), measure_configurations(
+        args.scenario.resolve(), args.duration, configurations=configurations,
+        repeat=args.repeat, domain_id=args.domain_id)))
     if args.json:
         print(json.dumps(results[0][1] if not args.tree else
                          {'trees': [{'tree': tree, **result} for tree, result in results]}))
