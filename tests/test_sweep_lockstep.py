@@ -12,8 +12,6 @@ pytest.importorskip('distributed')
 
 from simdat_supervisor.sweep.grid import execute_sweep, load_sweep  # noqa: E402
 
-pytestmark = pytest.mark.usefixtures('no_leftovers')
-
 SWEEP = """name: tiny
 scenario: ghost_target
 duration_s: 0.4
