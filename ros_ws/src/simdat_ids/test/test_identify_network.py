@@ -240,3 +240,15 @@ def test_no_checksum_or_counter_in_plain_signals() -> None:
     for rows in (body, copies):
         f = identify_network(_payload_batch(0x400, [r.tobytes() for r in rows])).ids[0]
         assert f.checksum is None and f.counter is None
+
+
+def test_crc8h2f_with_an_appended_data_id() -> None:
+    rng = np.random.Generator(np.random.PCG64(11))
+    body = _signals(rng, 300, 7)
+    fun = mk_crc8_fun(_gen_crc8_table(0x2F), 0xFF, 0xFF)
+    payloads = [bytes([fun(body[k].tobytes() + b'\x5a')]) + body[k].tobytes()
+                for k in range(300)]
+    f = identify_network(_payload_batch(0x310, payloads)).ids[0]
+    assert f.checksum is not None
+    assert (f.checksum.poly, f.checksum.suffix, f.checksum.byte) == (0x2F, 1, 0)
+    assert f.checksum.match == 1.0

@@ -15,7 +15,9 @@ Schemes tried, per candidate checksum byte k (the last byte first):
   ID) or ``autosar_e2e_p1`` (the same CRC over a 16-bit data ID, low byte then high byte,
   first: the simulator's ``can/e2e.py``), with every data ID that gives the constant (a CRC-8
   cannot tell 256 of the 65536 apart; the frame id is preferred when it is one of them);
-  any other survivor is ``crc8`` with its polynomial and constant. Exactly one variant must
+  any other survivor is ``crc8`` with its polynomial and constant. The same search is repeated
+  with one constant byte *after* the covered ones (a data ID appended, as E2E profile 2 does
+  with a fixed data ID; not its per-counter data-ID list). Exactly one variant must
   fit: when several do, byte k is a linear function of the others (a copy of another byte,
   as four equal wheel speeds give), not a CRC the frames can name.
 - ``additive`` / ``xor``: byte k = (sum / xor of the other bytes + a constant) mod 256, tried
@@ -63,6 +65,9 @@ class ChecksumFinding:
     data_ids: tuple[int, ...] = ()
     data_id_count: int = 0
     variants: int = 1
+    suffix: int = 0
+    """Constant bytes after the covered ones (an appended data ID, AUTOSAR E2E profile 2 style
+    with one data ID); 0 when the constant comes first (init, a prefixed data ID)."""
 
     @property
     def bits(self) -> tuple[int, int]:
@@ -174,11 +179,11 @@ def _spread_sample(rows: np.ndarray) -> np.ndarray:
 
 
 def _crc_search(key: int, data: np.ndarray, weight: np.ndarray, k: int,
-                cols: tuple[int, ...]) -> tuple[ChecksumFinding | None, bool]:
-    """The CRC-8 in byte k over ``cols``, and whether byte k is degenerate (several linear
-    functions of the covered bytes fit it)."""
+                cols: tuple[int, ...], suffix: int = 0) -> tuple[ChecksumFinding | None, bool]:
+    """The CRC-8 in byte k over ``cols`` (then ``suffix`` constant bytes, e.g. an appended data
+    ID), and whether byte k is degenerate (several linear functions of the covered bytes fit)."""
     sample = _spread_sample(data[:, list(cols) + [k]])
-    covered, observed = sample[:, :-1], sample[:, -1]
+    covered, observed = _with_suffix(sample[:, :-1], suffix), sample[:, -1]
     rev = _reverse()
     fits: list[tuple[int, bool, int]] = []
     for reflected in (False, True):
@@ -194,7 +199,7 @@ def _crc_search(key: int, data: np.ndarray, weight: np.ndarray, k: int,
         return None, len(fits) > 1
     fits.sort(key=lambda f: (f[0] != J1850_POLY or f[1], f[1], f[0]))
     poly, reflected, constant = fits[0]
-    c_in = data[:, list(cols)]
+    c_in = _with_suffix(data[:, list(cols)], suffix)
     obs = data[:, k]
     if reflected:
         c_in, obs = _reverse()[c_in], _reverse()[obs]
@@ -203,7 +208,7 @@ def _crc_search(key: int, data: np.ndarray, weight: np.ndarray, k: int,
         return None, False
     scheme, count = 'crc8', 0
     ids: tuple[int, ...] = ()
-    if poly == J1850_POLY and not reflected:
+    if poly == J1850_POLY and not reflected and not suffix:
         plain = int(crc8(np.zeros((1, len(cols)), np.uint8), poly, 0xFF)[0]) ^ 0xFF
         if plain == constant:
             scheme = 'crc8_sae_j1850'
@@ -212,7 +217,15 @@ def _crc_search(key: int, data: np.ndarray, weight: np.ndarray, k: int,
             if all_ids:
                 scheme, ids, count = 'autosar_e2e_p1', all_ids[:16], len(all_ids)
     return ChecksumFinding(scheme, k, cols, match, int(weight.sum()), poly, reflected,
-                           constant, ids, count, len(fits)), False
+                           constant, ids, count, len(fits), suffix), False
+
+
+def _with_suffix(rows: np.ndarray, suffix: int) -> np.ndarray:
+    """Rows with ``suffix`` zero bytes appended (a constant after the data shifts the CRC
+    register through that many more steps; its value joins the constant)."""
+    if not suffix:
+        return rows
+    return np.concatenate([rows, np.zeros((rows.shape[0], suffix), np.uint8)], axis=1)
 
 
 def _arith(data: np.ndarray, weight: np.ndarray, k: int, cols: tuple[int, ...]
@@ -248,6 +261,8 @@ def find_checksum(key: int, data: np.ndarray, dlc: int) -> ChecksumFinding | Non
             if _distinct(rows, cols) < MIN_DISTINCT:
                 continue
             found, degenerate = _crc_search(key, rows, weight, k, cols)
+            if found is None and not degenerate:
+                found, degenerate = _crc_search(key, rows, weight, k, cols, suffix=1)
             if found is None and not degenerate:
                 found = _arith(rows, weight, k, cols)
             if found is not None:
