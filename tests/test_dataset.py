@@ -35,7 +35,7 @@ SCENARIOS = (Path(__file__).resolve().parents[1]
 MINI_RUNS = ('golf-benign-light_rain-s01', 'golf-flooding-light_rain-s01',
              'golf-rpm_spoof-light_rain-s01', 'golf-suspension-light_rain-s01',
              'rav4-benign-light_rain-s01', 'rav4-flooding-light_rain-s01',
-             'rav4-suspension-light_rain-s01')
+             'rav4-rpm_spoof-light_rain-s01', 'rav4-suspension-light_rain-s01')
 
 
 @pytest.fixture(scope='module')
@@ -57,8 +57,7 @@ def test_the_reader_reads_what_the_builder_wrote(mini: Path) -> None:
     suite = load_suite(mini)
     assert tuple(r.run_id for r in suite) == MINI_RUNS
     assert suite.attacks == ('benign', 'flooding', 'rpm_spoof', 'suspension')
-    assert [(u.preset, u.attack) for u in suite.unavailable] == [('rav4', 'rpm_spoof')]
-    assert 'ENGINE_DATA' in suite.unavailable[0].reason
+    assert suite.unavailable == ()  # the RAV4 masquerade spoofs its own ENGINE_RPM
     for run in suite:
         frames, labels = run.frames(), run.labels()
         assert len(frames) == run.frame_count == len(labels.label) > 0
@@ -166,7 +165,7 @@ def test_a_regenerated_difference_names_the_key_or_file(mini: Path, tmp_path: Pa
 
 def test_subsets_spread_over_the_suite(mini: Path) -> None:
     suite = load_suite(mini)
-    assert select_runs(suite, 2, None) == (MINI_RUNS[0], MINI_RUNS[3])
+    assert select_runs(suite, 2, None) == (MINI_RUNS[0], MINI_RUNS[4])
     assert select_runs(suite, 99, None) == MINI_RUNS
     assert select_runs(suite, None, ['rav4-benign-light_rain-s01']) == (MINI_RUNS[4],)
 
@@ -174,11 +173,10 @@ def test_subsets_spread_over_the_suite(mini: Path) -> None:
 def test_the_standard_suite_plans_every_attack_on_the_shipped_golf_scenarios() -> None:
     from simdat_ids.attacks.catalogue import ATTACK_TYPES
     plan = plan_for(load_suite_definition('standard'))
-    assert len(plan.runs) == 570  # golf 13 scenarios, rav4 6, x 3 rain levels x 10 seeds
+    assert len(plan.runs) == 690  # golf 13 scenarios, rav4 10, x 3 rain levels x 10 seeds
     assert {r.attack for r in plan.runs} == set(ATTACK_TYPES) | {BENIGN}
     assert {(u.preset, u.attack) for u in plan.unavailable} == {
-        ('rav4', a) for a in ('brake_spoof', 'ghost_target', 'rpm_spoof', 'rpm_spoof_ramp',
-                              'secoc_forgery', 'secoc_replay', 'speed_spoof')}
+        ('rav4', a) for a in ('ghost_target', 'secoc_forgery', 'secoc_replay')}
     for run in plan.runs:
         if run.preset != 'golf' or run.attack == BENIGN or run.seed != 1:
             continue

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from simdat_ids.attacks.attacker_client import vehicle_network
 from simdat_ids.attacks.schema import attacks_cut_off, check_attacks
 from simdat_ids.detection.ids_client import ids_config
 from simdat_ids.detection.model import Model
@@ -28,7 +29,7 @@ def check_scenario_parts(scenario: ScenarioConfig, ticks: int, clients: Iterable
     Returns warnings: attack entries that a run shorter than its scenario cuts off.
     """
     entries = check_attacks(scenario.attacks, scenario.tick_count, scenario.source, ticks,
-                            bus_frames_per_tick)
+                            bus_frames_per_tick, vehicle_network(scenario))
     config = ids_config(scenario)
     clients = set(clients)
     for spec in config.detectors:  # the plug-ins of the run: importable, training data there

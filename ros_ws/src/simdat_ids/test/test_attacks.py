@@ -1,11 +1,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from simdat_ids.attacks.catalogue import Attacker, parse_attacks
+from simdat_ids.errors import ScenarioConfigError
 from simdat_vehicle.can.database import VehicleNetwork
 from simdat_vehicle.can.e2e import crc8_sae_j1850
 from simdat_vehicle.can.frame import CanFrame
+from simdat_vehicle.vehicle_params import load_preset
 
 
 def rng(seed: int) -> np.random.Generator:
@@ -60,3 +63,39 @@ def test_fuzzing_deterministic_and_suspension() -> None:
     c = Attacker(parse_attacks(cfg)).step(0, 20_000_000, [], rng(4))
     assert a == b and a.frames != c.frames
     assert a.suspended_ecu == 'brake'
+
+
+def rav4_network() -> VehicleNetwork:
+    return VehicleNetwork.for_vehicle(load_preset('rav4_2018_2.5').can)
+
+
+def test_spoofs_rewrite_the_victim_message_of_the_vehicles_own_dbc() -> None:
+    """On the RAV4 bus (opendbc toyota_new_mc_pt) rpm and brake spoofs rewrite ENGINE_RPM and
+    BRAKE_MODULE, not the simdat DBC's ENGINE_DATA/BRAKE_STATUS the bus does not carry."""
+    net = rav4_network()
+    rpm = net.spec('ENGINE_RPM')
+    brake = net.spec('BRAKE_MODULE')
+    attacker = Attacker(parse_attacks(
+        [{'type': 'rpm_spoof', 'start_tick': 1, 'duration_ticks': 2, 'rpm': 6000,
+          'masquerade': False},
+         {'type': 'brake_spoof', 'start_tick': 1, 'duration_ticks': 2, 'pressure_pa': 1e7}],
+        network=net), net)
+    rx = [CanFrame(rpm.frame_id, net.encode('ENGINE_RPM', {'RPM': 2000.0}), sender='powertrain',
+                   bus_time_ns=1),
+          CanFrame(brake.frame_id, net.encode('BRAKE_MODULE', {'BRAKE_PRESSURE': 0.0}),
+                   sender='brake', bus_time_ns=2)]
+    attacker.step(0, 20_000_000, rx, rng(0))
+    out = attacker.step(1, 20_000_000, [], rng(0))
+    by_id = {f.arbitration_id: net.decode(f.arbitration_id, f.data) for f in out.frames}
+    assert sorted(by_id) == [rpm.frame_id, brake.frame_id]
+    assert abs(by_id[rpm.frame_id]['RPM'] - 6000.0) < 1.0  # 0.78125 rpm per bit
+    assert by_id[brake.frame_id]['BRAKE_PRESSURE'] == 1000  # 1e7 Pa at 1e-4 counts per Pa
+    assert by_id[brake.frame_id]['BRAKE_PRESSED'] == 1
+
+
+def test_a_spoof_the_vehicles_bus_cannot_carry_is_refused_naming_the_entry() -> None:
+    with pytest.raises(ScenarioConfigError, match=r"^s\.yaml: attacks\[1\]\.type: ghost_target "
+                       r'cannot act on the toyota_new_mc_pt\.dbc bus \(it has no RADAR_OBJECT'):
+        parse_attacks([{'type': 'flooding', 'start_tick': 0, 'duration_ticks': 1},
+                       {'type': 'ghost_target', 'start_tick': 0, 'duration_ticks': 1}],
+                      's.yaml', rav4_network())

@@ -12,11 +12,19 @@ from simdat_ids.attacks.catalogue import ATTACK_TYPES, Attacker, parse_attacks
 from simdat_vehicle.can.database import VehicleNetwork
 from simdat_vehicle.protocol.step import StepRequest, StepResult, component_rng
 from simdat_vehicle.scenario.config import ScenarioConfig
+from simdat_vehicle.vehicle_params import DEFAULT_PRESET, load_preset
 
 # Mirrors of simdat_msgs/msg/AttackState.msg: ATTACK_<TYPE> = ATTACK_TYPES.index(type) + 1.
 ATTACK_NONE = 0
 ATTACK_CODES = {kind: k + 1 for k, kind in enumerate(ATTACK_TYPES)}
 ATTACK_NAMES = {code: kind for kind, code in ATTACK_CODES.items()} | {ATTACK_NONE: 'none'}
+
+
+def vehicle_network(scenario: ScenarioConfig | None) -> VehicleNetwork:
+    """The bus the attacker joins: the scenario's vehicle preset's DBC (its spoofs target that
+    DBC's messages)."""
+    preset = scenario.vehicle if scenario is not None else DEFAULT_PRESET
+    return VehicleNetwork.for_vehicle(load_preset(preset).can)
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,7 +44,7 @@ class AttackerClient:
 
     def __init__(self, scenario: ScenarioConfig | None = None,
                  network: VehicleNetwork | None = None) -> None:
-        self._network = network or VehicleNetwork.load()
+        self._network = network or vehicle_network(scenario)
         self._specs = parse_attacks(scenario.attacks if scenario is not None else (),
                                     scenario.source if scenario is not None else '<memory>',
                                     self._network)

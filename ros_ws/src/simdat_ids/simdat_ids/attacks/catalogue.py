@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from simdat_ids.attacks.schema import validate_attacks
+from simdat_ids.attacks.spoofs import Spoof, spoof_of
 from simdat_vehicle.can.database import MessageSpec, VehicleNetwork, release_times_ns
 from simdat_vehicle.can.e2e import next_counter
 from simdat_vehicle.can.frame import CanFrame
@@ -32,22 +33,6 @@ ATTACK_TYPES = (
 # the attacker client only reports them. bus_off: forced bit errors on the victim ECU's frames.
 BUS_ATTACKS = ('bus_off',)
 SENDER = 'attacker'
-# Victim message of every spoof, and the signals it overrides: (param, default, signals).
-_SPOOFS: dict[str, tuple[str, tuple[tuple[str, float, tuple[str, ...]], ...]]] = {
-    'rpm_spoof': ('ENGINE_DATA', (('rpm', 6500.0, ('EngineSpeed',)),)),
-    'speed_spoof': ('WHEEL_SPEEDS', (('speed_kmh', 150.0, (
-        'WheelSpeedFL', 'WheelSpeedFR', 'WheelSpeedRL', 'WheelSpeedRR')),)),
-    'brake_spoof': ('BRAKE_STATUS', (('pressure_pa', 1.5e7, ('BrakeLinePressure',)),
-                                     ('decel_mps2', 9.0, ('BrakeDecel',)))),
-    'ghost_target': ('RADAR_OBJECT', (('range_m', 8.0, ('ObjRange',)),
-                                      ('range_rate_mps', -10.0, ('ObjRangeRate',)),
-                                      ('valid', 1.0, ('ObjValid',)))),
-    'secoc_forgery': ('AEB_COMMAND', (('decel_mps2', 9.0, ('AEB_DecelRequest',)),
-                                      ('active', 1.0, ('AEB_Active',)))),
-    'secoc_replay': ('AEB_COMMAND', ()),
-}
-# Extra messages a masquerade keeps consistent with the spoof (speed_spoof: reference speed).
-_COMPANIONS = {'speed_spoof': {'VEHICLE_SPEED': ('speed_kmh', 150.0, ('VehicleSpeed',))}}
 _MASQUERADE_DEFAULT = {'rpm_spoof': True, 'speed_spoof': True}
 
 
@@ -93,13 +78,11 @@ def parse_attacks(config: Sequence[Mapping[str, Any]], source: str = '<memory>',
     return tuple(out)
 
 
-def victim_message(attack_type: str) -> str | None:
-    """The DBC message an attack of this type spoofs or replays (None: it targets no message).
-
-    The attacker encodes it through the packaged simdat DBC, so it exists on a vehicle's bus
-    only if that vehicle's DBC has a message of that name and frame id."""
-    spoof = _SPOOFS.get(attack_type)
-    return spoof[0] if spoof is not None else None
+def victim_message(attack_type: str, network: VehicleNetwork | None = None) -> str | None:
+    """The DBC message an attack of this type spoofs or replays on ``network``'s bus (default:
+    the packaged simdat DBC); None: it targets no message there."""
+    spoof = spoof_of(attack_type, network or VehicleNetwork.load())
+    return spoof.message if spoof is not None else None
 
 
 def _ramped(start: float, goal: float, share: float) -> float:
@@ -159,7 +142,7 @@ class Attacker:
             if spec.type == 'suspension':
                 suspended = client_of(str(spec.params.get('ecu', 'powertrain')))
             elif spec.masquerade:
-                suspended = client_of(self.network.spec(_SPOOFS[spec.type][0]).sender)
+                suspended = client_of(self.network.spec(self._spoof(spec.type).message).sender)
             frames.extend(made)
             labels.extend([k] * len(made))
         order = sorted(range(len(frames)), key=lambda i: (frames[i].queued_time_ns,
@@ -201,12 +184,19 @@ class Attacker:
             return self._secoc_replay(spec, tick, t0, dt)
         if spec.masquerade:
             return self._masquerade(spec, tick, dt)
-        message = _SPOOFS[kind][0]
-        frame = self._spoofed(kind, message, p, rng)
+        spoof = self._spoof(kind)
+        frame = self._spoofed(spoof, p, rng)
         if frame is None:
             return []
         # Half a tick in: between the victim's own releases, so it competes on the bus.
-        return [self._frame(self.network.spec(message).frame_id, frame, tick, t0 + dt // 2)]
+        return [self._frame(self.network.spec(spoof.message).frame_id, frame, tick,
+                            t0 + dt // 2)]
+
+    def _spoof(self, kind: str) -> Spoof:
+        spoof = spoof_of(kind, self.network)
+        if spoof is None:  # validate_attacks refused the scenario already
+            raise ValueError(f'{kind} has no victim message on {self.network.source}')
+        return spoof
 
     def _next_counter(self, spec: MessageSpec, last: CanFrame) -> int:
         if spec.name not in self._counter and spec.counter_signal is not None:
@@ -216,18 +206,19 @@ class Attacker:
         self._counter[spec.name] = next_counter(counter)
         return counter
 
-    def _spoofed(self, kind: str, message: str, p: Mapping[str, Any],
+    def _spoofed(self, spoof: Spoof, p: Mapping[str, Any],
                  rng: np.random.Generator) -> bytes | None:
         """The victim's last frame with the attacked signals changed, re-encoded."""
-        spec = self.network.spec(message)
+        spec = self.network.spec(spoof.message)
         last = self._last.get(spec.frame_id)
         if last is None:
             return None
         signals = self.network.decode(spec.frame_id, last.data)
-        for param, default, names in _SPOOFS[kind][1]:
-            for name in names:
-                signals[name] = float(p.get(param, default))
-        data = bytearray(self.network.encode(message, signals, self._next_counter(spec, last)))
+        for override in spoof.overrides:
+            for name in override.signals:
+                signals[name] = override.value(p)
+        data = bytearray(self.network.encode(spoof.message, signals,
+                                             self._next_counter(spec, last)))
         layout = spec.secoc_layout
         if layout is not None:
             # No key: keep the last freshness value, guess the MAC.
@@ -240,9 +231,9 @@ class Attacker:
 
     def _masquerade(self, spec: AttackSpec, tick: int, dt: int) -> list[CanFrame]:
         """Every message of the silenced victim on its schedule; the attacked one spoofed."""
-        target = _SPOOFS[spec.type][0]
-        ecu = self.network.spec(target).sender
-        companions = _COMPANIONS.get(spec.type, {})
+        spoof = self._spoof(spec.type)
+        ecu = self.network.spec(spoof.message).sender
+        overrides = dict(spoof.companions) | {spoof.message: spoof.overrides}
         out = []
         for msg in self.network.specs_sent_by(ecu):
             last = self._last.get(msg.frame_id)
@@ -251,15 +242,9 @@ class Attacker:
             for release_ns in release_times_ns(msg, tick, dt):
                 signals = self.network.decode(msg.frame_id, last.data)
                 share = self._ramp_share(spec, release_ns, dt)
-                if msg.name == target:
-                    for param, default, names in _SPOOFS[spec.type][1]:
-                        for name in names:
-                            goal = float(spec.params.get(param, default))
-                            signals[name] = _ramped(signals[name], goal, share)
-                elif msg.name in companions:
-                    param, default, names = companions[msg.name]
-                    for name in names:
-                        goal = float(spec.params.get(param, default))
+                for override in overrides.get(msg.name, ()):
+                    goal = override.value(spec.params)
+                    for name in override.signals:
                         signals[name] = _ramped(signals[name], goal, share)
                 data = self.network.encode(msg.name, signals, self._next_counter(msg, last))
                 out.append(self._frame(msg.frame_id, data, tick, release_ns))

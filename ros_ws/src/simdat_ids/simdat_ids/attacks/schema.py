@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 from pydantic import Field
 
+from simdat_ids.attacks.spoofs import unsupported
 from simdat_ids.errors import ScenarioConfigError
 from simdat_vehicle.can.database import VehicleNetwork
 from simdat_vehicle.schema import ConfigModel, validate_config
@@ -167,9 +168,12 @@ def validate_attack(item: Any, index: int, source: str = '<memory>',
                     f'{", ".join(ATTACK_MODELS)}')
     entry = validate_config(model, dict(item), source, error=ScenarioConfigError,
                             prefix=('attacks', index))
+    network = network or VehicleNetwork.load()
+    refusal = unsupported(entry.type, network)
+    if refusal is not None:
+        raise _fail(source, f'{where}.type', refusal)
     if isinstance(entry, (Suspension, BusOff)):
-        network = network or VehicleNetwork.load()
-        senders = sorted({s for m in network.database.messages for s in m.senders})
+        senders = network.transmitters
         if entry.ecu.strip().upper() not in senders:
             raise _fail(source, f'{where}.ecu', f'{entry.ecu!r} is not a transmitting ECU of '
                         f'the network (one of {", ".join(s.lower() for s in senders)})')
@@ -178,7 +182,9 @@ def validate_attack(item: Any, index: int, source: str = '<memory>',
 
 def validate_attacks(items: Sequence[Any], source: str = '<memory>',
                      network: VehicleNetwork | None = None) -> tuple[AttackEntry, ...]:
-    """Every ``attacks:`` entry validated (the first bad one raises)."""
+    """Every ``attacks:`` entry validated against the bus of ``network`` (default: the packaged
+    simdat DBC); the first bad one raises."""
+    network = network or VehicleNetwork.load()
     return tuple(validate_attack(item, k, source, network) for k, item in enumerate(items))
 
 
@@ -193,16 +199,16 @@ def planned_frames(entry: AttackEntry, ticks: int) -> int:
 
 
 def check_attacks(items: Sequence[Any], scenario_ticks: int, source: str = '<memory>',
-                  run_ticks: int | None = None, bus_frames_per_tick: float | None = None
-                  ) -> tuple[AttackEntry, ...]:
+                  run_ticks: int | None = None, bus_frames_per_tick: float | None = None,
+                  network: VehicleNetwork | None = None) -> tuple[AttackEntry, ...]:
     """Validate the entries against their scenario of ``scenario_ticks`` ticks and plan them.
 
     None may start after the scenario's end. In a run of ``run_ticks`` ticks (default: the
     whole scenario) they may not plan more than MAX_ATTACK_FRAMES frames, nor (when the bus
     carries at most ``bus_frames_per_tick`` frames per tick) more than MAX_BACKLOG_FRAMES
-    beyond it.
+    beyond it. Spoofs must have their victim message on ``network``'s bus.
     """
-    entries = validate_attacks(items, source)
+    entries = validate_attacks(items, source, network)
     for k, entry in enumerate(entries):
         if entry.start_tick >= scenario_ticks:
             raise _fail(source, f'attacks[{k}].start_tick', f'{entry.start_tick} is after the '

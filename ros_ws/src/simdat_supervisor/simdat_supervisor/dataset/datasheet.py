@@ -121,9 +121,9 @@ def datasheet_text(doc: dict[str, Any]) -> str:
         'project\'s vehicle models and DBCs. Real captures are not in the suite.',
         '- One drive per preset (kinematic backend, no background traffic); every attack '
         'starts at the same tick and lasts the same time in every run of a suite.',
-        '- The attacker builds its spoofs through the Golf DBC whatever the preset, and the '
-        'Toyota DBC carries no radar/AEB messages: on the RAV4 only the attacks in the table '
-        'above ran (see "Not included").',
+        '- Spoofs rewrite the victim message of the preset\'s DBC; the Toyota DBC carries no '
+        'radar/AEB messages, so on the RAV4 only the attacks in the table above ran (see '
+        '"Not included").',
         '- The rosbag2 recordings are not in the suite (size): their SHA-256 is '
         '(`recording_sha256`), and `simdat dataset verify` re-records them; `simdat run '
         '--scenario scenarios/<run_id>.yaml --seed S --mode inprocess --duration D` with the '

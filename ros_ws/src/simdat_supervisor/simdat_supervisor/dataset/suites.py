@@ -33,7 +33,7 @@ from typing import Any
 import yaml
 from pydantic import Field, field_validator
 
-from simdat_ids.attacks.catalogue import victim_message
+from simdat_ids.attacks.spoofs import unsupported
 from simdat_ids.errors import IdsError
 from simdat_ids.evaluation.suite import BENIGN
 from simdat_supervisor.errors import ConfigError, SimdatError
@@ -251,24 +251,13 @@ def scenario_text(doc: dict[str, Any]) -> str:
 
 
 def missing_victim(attack: str, vehicle: str) -> str | None:
-    """Why an attack cannot act on a preset's bus, or None.
+    """Why an attack cannot act on a preset's bus (its DBC lacks the victim message), or None."""
+    return unsupported(attack, vehicle_network_of(vehicle))
 
-    The attacker builds spoofs through the packaged simdat DBC whatever the preset: a spoof
-    whose message the preset's DBC lacks (or has under another frame id) would only silence
-    the victim ECU and inject nothing, which is no longer that attack."""
-    message = victim_message(attack)
-    if message is None:
-        return None
-    try:
-        wanted = VehicleNetwork.load().spec(message).frame_id
-        network = VehicleNetwork.for_vehicle(load_preset(vehicle).can)
-        found = network.spec(message).frame_id
-    except (VehicleError, IdsError) as err:
-        return f'{attack} spoofs {message}: {" ".join(str(err).split())}'
-    if found != wanted:
-        return (f'{attack} spoofs {message} (0x{wanted:X}), which {network.source} sends as '
-                f'0x{found:X}')
-    return None
+
+def vehicle_network_of(vehicle: str) -> VehicleNetwork:
+    """The bus of a vehicle preset."""
+    return VehicleNetwork.for_vehicle(load_preset(vehicle).can)
 
 
 def _refusal(doc: dict[str, Any], text: str, clients: tuple[str, ...], duration_s: float,

@@ -163,6 +163,8 @@ class VehicleNetwork:
         definitions = database.dbc.attribute_definitions if database.dbc is not None else {}
         self._specs = {m.name: _spec(m, definitions) for m in database.messages}
         self._by_id = {m.frame_id: m for m in database.messages}
+        self.transmitters = tuple(sorted({s for m in database.messages for s in m.senders}))
+        """The ECUs that send on this bus: the DBC's transmitters, or the preset's senders."""
 
     @classmethod
     def load(cls, path: Path | None = None) -> VehicleNetwork:
@@ -206,6 +208,8 @@ class VehicleNetwork:
                 network._specs[name], sender=settings.sender,
                 cycle_time_ns=int(round(settings.cycle_time_ms * NS_PER_MS)),
                 send_type=SEND_CYCLIC, checksum=settings.checksum)
+        if can.messages:  # a real-car DBC's transmitters are not the ECUs simdat runs
+            network.transmitters = tuple(sorted({m.sender for m in can.messages.values()}))
         return network
 
     @property
