@@ -28,7 +28,8 @@ def test_scenario_schema_covers_attacks_and_ids(capsys: pytest.CaptureFixture[st
     defs = schema['$defs']
     assert all(d.get('additionalProperties') is False for d in defs.values()), 'unknown keys'
     assert defs['SecocReplay']['properties']['delay_ticks']['minimum'] == 0
-    assert defs['IdsSection']['properties'].keys() == {'model', 'profile', 'secoc_key'}
+    assert defs['IdsSection']['properties'].keys() == {'model', 'profile', 'secoc_key',
+                                                         'detector'}
     assert schema['properties']['duration_s']['maximum'] == 86_400.0
     assert defs['EnvironmentConfig']['properties']['vehicles_count']['description']
 
