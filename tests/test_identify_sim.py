@@ -17,9 +17,11 @@ import json
 from pathlib import Path
 
 import pytest
+import yaml
 
 from simdat_ids.detection.profile import load_profile
 from simdat_supervisor import cli
+from simdat_vehicle.can.database import VehicleNetwork
 from simdat_vehicle.vehicle_params import load_preset, load_vehicle_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -96,3 +98,11 @@ def test_written_files_load_and_are_reproducible(drive: tuple[str, Path, Path],
     vehicle = load_vehicle_params(first / 'preset.yaml')
     assert vehicle.transmission.gear_count == len(profile.engine.gear_ratios)
     assert 'gear_ratio_1' in profile.provenance
+    # With the DBC, the network part's counters and checksums become integrity entries: every
+    # message the preset protects by a checksum is checked by the identified profile.
+    network = VehicleNetwork.for_vehicle(load_preset(preset).can)
+    protected = {s.name for ecu in ('POWERTRAIN', 'BRAKE', 'SENSOR')
+                 for s in network.specs_sent_by(ecu)
+                 if s.checksum == 'toyota' or s.crc_signal is not None}
+    written = yaml.safe_load((first / 'profile.yaml').read_text(encoding='utf-8'))
+    assert protected and protected <= {e['message'] for e in written['integrity']}

@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from simdat_ids.detection.dbc import dbc_text
 from simdat_ids.detection.frames import FrameBatch
+from simdat_ids.errors import ProfileError
 from simdat_ids.identify.drivetrain import DrivetrainFit, identify_drivetrain
 from simdat_ids.identify.dynamics import RateFit, identify_dynamics, per_gear_engine_rates
 from simdat_ids.identify.roles import Roles
@@ -37,10 +40,11 @@ class Identification:
     notes: tuple[str, ...] = field(default=())
 
     def profile_fragment(self) -> dict[str, Any] | None:
-        """The network part's IDS-profile entries (None without a network result)."""
+        """The network part's IDS-profile entries (None without a network result); with the
+        roles' DBC its counters and checksums become ``integrity:`` entries."""
         if self.network is None or not hasattr(self.network, 'profile_fragment'):
             return None
-        return dict(self.network.profile_fragment())
+        return dict(self.network.profile_fragment(_database(self.roles.dbc_entry)))
 
     def timing_fragment(self) -> dict[str, Any] | None:
         """The network part's ECU timing (EcuTimingParams-shaped), None without one."""
@@ -111,6 +115,20 @@ def _network(batch: FrameBatch, train_end_ns: int | None) -> tuple[Any, str]:
     except ImportError as err:
         return None, f'not available ({err})'
     return identify_network(batch, train_end_ns), 'identified'
+
+
+def _database(entry: Any) -> Any:
+    """The cantools database of a DBC path (leniently, as detection.dbc loads real-car DBCs);
+    None for no DBC or one that does not load (the integrity entries are then left out)."""
+    import cantools
+
+    if not isinstance(entry, str) or not Path(entry).is_file():
+        return None
+    try:
+        return cantools.database.load_string(dbc_text(Path(entry)), database_format='dbc',
+                                             strict=False)
+    except (ProfileError, cantools.database.errors.Error):
+        return None
 
 
 def identify(batch: FrameBatch, roles: Roles, train_end_ns: int | None,
