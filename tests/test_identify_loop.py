@@ -3,17 +3,18 @@ parameterises a simulated run (scenario `vehicle:` = the preset's path), and tha
 reproducible (`simdat verify` of two runs with the same seed).
 
 The identified log is a 40 s simulated Golf drive (tests/scenarios/identify_golf.yaml); the
-run with the identified preset is 10 s of the same scenario. The ECU timing the network part
-wrote beside the preset is not used by runs yet (the simulator reads its packaged
-ecu_timing.yaml).
+run with the identified preset is 10 s of the same scenario. The preset names the ECU timing
+the network part wrote beside it (can.ecu_timing), and the run's ECUs transmit by it.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import yaml
 
+from simdat_ids.evaluation.sim_run import read_run
 from simdat_supervisor import cli
 from simdat_vehicle.vehicle_params import load_vehicle_params
 
@@ -47,3 +48,14 @@ def test_identified_preset_runs_and_is_reproducible(tmp_path: Path) -> None:
     _run(scenario, tmp_path / 'a', '10')
     _run(scenario, tmp_path / 'b', '10')
     assert cli.main(['verify', str(tmp_path / 'a'), str(tmp_path / 'b')]) == 0
+    # The identified ECU timing is in effect: without it (packaged timing) the bus differs.
+    assert vehicle.can.ecu_timing == 'my_golf.ecu_timing.yaml'
+    assert (tmp_path / vehicle.can.ecu_timing).is_file()
+    packaged = yaml.safe_load(preset.read_text())
+    del packaged['can']['ecu_timing']
+    (tmp_path / 'packaged_timing.yaml').write_text(yaml.safe_dump(packaged, sort_keys=False))
+    doc['vehicle'] = str(tmp_path / 'packaged_timing.yaml')
+    scenario.write_text(yaml.safe_dump(doc, sort_keys=False))
+    _run(scenario, tmp_path / 'c', '10')
+    frames = [read_run(tmp_path / run).frames.time_ns for run in ('a', 'c')]
+    assert len(frames[0]) > 0 and not np.array_equal(frames[0], frames[1])

@@ -17,12 +17,15 @@ import math
 from functools import cached_property
 from itertools import pairwise
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Field, model_validator
 
 from simdat_vehicle.errors import ParameterError
 from simdat_vehicle.schema import ConfigModel, Items, KeyedValueError, load_config
+
+if TYPE_CHECKING:
+    from simdat_vehicle.can.ecu_timing import EcuTimingParams
 
 RPM_TO_RADPS = 2.0 * math.pi / 60.0
 KMH_TO_MPS = 1.0 / 3.6
@@ -313,6 +316,10 @@ class CanParams(ConfigModel):
     """A DBC file in simdat_vehicle/dbc/."""
     messages: dict[str, CanMessageParams] = {}
     """Per-message sender, cycle time and checksum (real-car DBCs carry none of them)."""
+    ecu_timing: str | None = Field(None, min_length=1, max_length=4096)
+    """ECU timing file (``ecu_timing:`` document, path relative to the preset file) the ECUs
+    transmit by; default the packaged config/ecu_timing.yaml. ``simdat identify
+    --preset-out`` writes the one it fitted beside the preset."""
 
 
 class VehicleParams(ConfigModel):
@@ -345,6 +352,17 @@ DEFAULT_PRESET = 'golf7_1.4tsi_dsg'
 def load_preset(name: str = DEFAULT_PRESET) -> VehicleParams:
     """The vehicle preset called ``name`` (a scenario's ``vehicle:``), validated."""
     return load_vehicle_params(preset_path(name))
+
+
+def preset_ecu_timing(name: str, vehicle: VehicleParams | None = None) -> EcuTimingParams:
+    """The ECU timing of the preset called ``name`` (its ``can.ecu_timing`` file, relative to
+    the preset file), the packaged parameters when it names none. Raises ParameterError."""
+    from simdat_vehicle.can.ecu_timing import default_ecu_timing, load_ecu_timing
+
+    vehicle = vehicle or load_preset(name)
+    if vehicle.can.ecu_timing is None:
+        return default_ecu_timing()
+    return load_ecu_timing(preset_path(name).parent / vehicle.can.ecu_timing)
 
 
 def preset_path(name: str) -> Path:

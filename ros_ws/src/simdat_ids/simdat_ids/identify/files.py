@@ -148,12 +148,16 @@ def preset_files(ident: Identification, base: str | None, where: Path, log_name:
     doc, base_name = base_preset(base, converter)
     periods = _message_periods_ms(ident)
     preset, notes = preset_document(doc, base_name, dt, periods)
+    fragment = ident.timing_fragment()
+    if fragment is not None:  # the ECUs transmit by the fitted timing (path beside the preset)
+        can = dict(preset.get('can') or {'dbc': 'simdat_vehicle.dbc'})
+        can['ecu_timing'] = where.with_suffix('.ecu_timing.yaml').name
+        preset['can'] = can
     validate_config(VehicleParams, preset, where, error=ParameterError)
     header = [f'Vehicle preset written by `simdat identify` from {log_name}.',
               *[f'- {n}' for n in notes],
               'Everything else is the base preset\'s, with its sources in that file.']
     timing_text = None
-    fragment = ident.timing_fragment()
     if fragment is not None:
         fragment = dict(fragment)
         fragment.setdefault('fitted_on', {})

@@ -29,6 +29,7 @@ from simdat_vehicle.errors import OutputError, VehicleError
 from simdat_vehicle.scenario.backend import make_backend
 from simdat_vehicle.scenario.config import MAX_TICKS, ScenarioConfig, load_scenario
 from simdat_vehicle.scenario.digest import scenario_digest
+from simdat_vehicle.vehicle_params import preset_ecu_timing
 
 MODES = ('lockstep', 'inprocess', 'async')
 INTERCONNECTS = ('forensic', 'live')
@@ -140,7 +141,8 @@ def load_run_scenario(config: RunConfig, warnings: list[str] | None = None) -> S
         # Upper bound of the bus: 8-byte frames without a single stuff bit, back to back.
         capacity = tick_period_ns * config.bitrate_bps / NS_PER_S / no_stuff_bits(8)
         notes = check_scenario_parts(scenario, ticks, config.clients, capacity)
-    except IdsError as err:
+        preset_ecu_timing(scenario.vehicle)  # the preset's ECU timing file loads
+    except (IdsError, VehicleError) as err:
         raise ConfigError(str(err)) from err
     if warnings is not None:
         warnings.extend(f'{config.scenario_path}: {note}' for note in notes)

@@ -10,7 +10,7 @@ from simdat_vehicle.can.transmitter import CyclicTransmitter
 from simdat_vehicle.ecu_states import BrakeState
 from simdat_vehicle.protocol.step import StepRequest, StepResult
 from simdat_vehicle.scenario.config import ScenarioConfig
-from simdat_vehicle.vehicle_params import DEFAULT_PRESET, load_preset
+from simdat_vehicle.vehicle_params import DEFAULT_PRESET, load_preset, preset_ecu_timing
 
 MPS_TO_KMH = 3.6
 AEB_COMMAND_ID = 0xA0
@@ -30,9 +30,11 @@ class BrakeEcu:
     def __init__(self, scenario: ScenarioConfig | None = None,
                  network: VehicleNetwork | None = None,
                  params: brake_hydraulics.BrakeParams | None = None) -> None:
-        vehicle = load_preset(scenario.vehicle if scenario is not None else DEFAULT_PRESET)
+        preset = scenario.vehicle if scenario is not None else DEFAULT_PRESET
+        vehicle = load_preset(preset)
         self._network = network or VehicleNetwork.for_vehicle(vehicle.can)
-        self._tx = CyclicTransmitter(self._network, 'BRAKE', self.name)
+        self._tx = CyclicTransmitter(self._network, 'BRAKE', self.name,
+                                     preset_ecu_timing(preset, vehicle))
         self._params = params or brake_hydraulics.params_for_vehicle(vehicle)
         self._state = brake_hydraulics.initial_state(self._params)
         self._verifier = SecOcVerifier(0)

@@ -11,7 +11,7 @@ from simdat_vehicle.ecu_states import PowertrainState
 from simdat_vehicle.powertrain import model as powertrain
 from simdat_vehicle.protocol.step import StepRequest, StepResult
 from simdat_vehicle.scenario.config import ScenarioConfig
-from simdat_vehicle.vehicle_params import DEFAULT_PRESET, load_preset
+from simdat_vehicle.vehicle_params import DEFAULT_PRESET, load_preset, preset_ecu_timing
 
 RADPS_TO_RPM = 60.0 / (2.0 * math.pi)
 BRAKE_STATUS_ID = 0xC0
@@ -33,9 +33,11 @@ class PowertrainEcu:
                  network: VehicleNetwork | None = None,
                  params: powertrain.PowertrainParams | None = None) -> None:
         # The world arrives with every request; the scenario names the vehicle preset.
-        vehicle = load_preset(scenario.vehicle if scenario is not None else DEFAULT_PRESET)
+        preset = scenario.vehicle if scenario is not None else DEFAULT_PRESET
+        vehicle = load_preset(preset)
         self._network = network or VehicleNetwork.for_vehicle(vehicle.can)
-        self._tx = CyclicTransmitter(self._network, 'POWERTRAIN', self.name)
+        self._tx = CyclicTransmitter(self._network, 'POWERTRAIN', self.name,
+                                     preset_ecu_timing(preset, vehicle))
         self._params = params or powertrain.make_params(vehicle)
         self._state: powertrain.PowertrainModelState | None = None
         self._brake_active = False

@@ -16,7 +16,7 @@ from simdat_vehicle.ecu_states import RadarTarget, SensorState
 from simdat_vehicle.protocol.step import StepRequest, StepResult, component_rng
 from simdat_vehicle.scenario.config import ScenarioConfig
 from simdat_vehicle.sensor import aeb, lidar, radar
-from simdat_vehicle.vehicle_params import DEFAULT_PRESET, load_preset
+from simdat_vehicle.vehicle_params import DEFAULT_PRESET, load_preset, preset_ecu_timing
 
 RADAR_OBJECT_ID = 0x200
 
@@ -33,8 +33,10 @@ class SensorEcu:
         # The weather arrives with the world snapshot of every tick; the scenario only names
         # the vehicle, whose DBC says which sensor messages exist (none on the Toyota bus).
         preset = scenario.vehicle if scenario is not None else DEFAULT_PRESET
-        self._network = network or VehicleNetwork.for_vehicle(load_preset(preset).can)
-        self._tx = CyclicTransmitter(self._network, 'SENSOR', self.name)
+        vehicle = load_preset(preset)
+        self._network = network or VehicleNetwork.for_vehicle(vehicle.can)
+        self._tx = CyclicTransmitter(self._network, 'SENSOR', self.name,
+                                     preset_ecu_timing(preset, vehicle))
         self._radar_params = radar.RadarParams()
         self._lidar_params = lidar.LidarParams()
         self._aeb_params = aeb.AebParams()
