@@ -244,7 +244,7 @@ def test_a_node_outside_the_project_joins_the_graph_as_an_ids_client(
                                    env=node_env, stdin=subprocess.DEVNULL,
                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
-            graph.start_clients(base)
+            graph.start_clients()  # as `simdat run --clients ...,my_ids`: my_ids not started
             graph.start_supervisor()
             result = graph.wait_supervisor(GRAPH_TIMEOUT_S)
             outside.wait(timeout=60)
@@ -253,6 +253,7 @@ def test_a_node_outside_the_project_joins_the_graph_as_an_ids_client(
                 outside.kill()
                 outside.wait()
     assert result.returncode == 0, '\n'.join(lines[-30:])
+    assert any(line.startswith('[my_ids] not started here: an outside node') for line in lines)
     streams = read_manifest(tmp_path / 'with')['streams']
     mine = read_topics(tmp_path / 'with')['/simdat/my_ids/state']
     assert len(mine) == 50 and [s.tick for s in mine] == list(range(50))
@@ -290,3 +291,18 @@ def test_bad_detector_entries_are_one_line(tmp_path: Path, ids: str, message: st
                             timeout=120)
     assert result.returncode == 2 and result.stderr.count('\n') == 1, result.stderr
     assert result.stderr.startswith('error: ') and message in result.stderr, result.stderr
+
+
+def test_an_outside_ids_node_is_refused_where_it_cannot_join(tmp_path: Path) -> None:
+    """In-process runs have no DDS graph to join: a client name that is neither registered nor
+    a plug-in of the scenario is a one-line error there, before anything runs."""
+    result = subprocess.run([sys.executable, '-m', 'simdat_supervisor.cli', 'run',
+                             '--scenario', str(SCENARIOS / 'short_kinematic.yaml'), '--mode',
+                             'inprocess', '--clients', 'brake,bus,powertrain,sensor,my_ids',
+                             '--out', str(tmp_path / 'r')], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode != 0
+    assert result.stderr.strip().splitlines()[-1] == (
+        'error: clients: my_ids is no plug-in of the scenario (ids.detector): an outside IDS '
+        'node can join lockstep runs only')
+    assert not (tmp_path / 'r').exists()

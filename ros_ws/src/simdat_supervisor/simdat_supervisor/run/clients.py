@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -97,6 +98,14 @@ def client_spec(name: str) -> ClientSpec | None:
     if name in CLIENTS:
         return CLIENTS[name]
     return ids_client_spec(name) if IDS_CLIENT_NAME.match(name) else None
+
+
+def outside_clients(names: Iterable[str], scenario: ScenarioConfig) -> tuple[str, ...]:
+    """IDS-protocol clients the scenario does not define (not ``ids``, not one of its
+    ``ids.detector`` plug-ins): nodes outside the project that a lockstep run waits for
+    instead of starting them."""
+    planned = set(detector_clients(scenario)) | set(CLIENTS)
+    return tuple(sorted(n for n in set(names) if IDS_CLIENT_NAME.match(n) and n not in planned))
 
 
 def client_specs(names: tuple[str, ...] | list[str]) -> tuple[ClientSpec, ...]:

@@ -21,8 +21,9 @@ from typing import Any, Callable, Iterable, Mapping
 
 from simdat_supervisor.errors import ConfigError, SimdatError
 from simdat_supervisor.run import dds_shm
-from simdat_supervisor.run.clients import client_specs
+from simdat_supervisor.run.clients import client_specs, outside_clients
 from simdat_supervisor.run.session import RunConfig, client_params
+from simdat_vehicle.scenario.config import load_scenario
 
 SUMMARY_PREFIX = 'SIMDAT_SUMMARY '
 _PR_SET_PDEATHSIG = 1
@@ -152,10 +153,17 @@ class LockstepGraph:
                 self.log(f'[{name}] {line}')
 
     def start_clients(self, names: Iterable[str] | None = None) -> None:
-        """Start the client nodes (all of the run's by default)."""
+        """Start the client nodes (all of the run's by default); outside IDS nodes (IDS
+        clients the scenario does not define) are not started: the supervisor waits for them."""
         specs = {s.name: s for s in client_specs(self.config.clients)}
         from_config = client_params(self.config)   # e.g. the bus node's interconnect
+        outside = outside_clients(specs, load_scenario(self.config.scenario_path))
         for name in (names if names is not None else specs):
+            if name in outside:
+                if self.log is not None:
+                    self.log(f'[{name}] not started here: an outside node serving '
+                             f'/simdat/{name}/step joins (the supervisor waits for it)')
+                continue
             spec = specs[name]
             params = {'use_sim_time': True, 'scenario': str(self.config.scenario_path),
                       **from_config.get(name, {}), **self.client_params.get(name, {})}

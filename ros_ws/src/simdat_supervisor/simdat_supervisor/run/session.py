@@ -23,7 +23,13 @@ from simdat_supervisor.lockstep.engine import Commit, LockstepEngine, Transport
 from simdat_supervisor.lockstep.tick_phases import TickPhases
 from simdat_supervisor.recording.manifest import file_sha256, write_manifest
 from simdat_supervisor.recording.recorder import BAG_FOLDER, RunRecorder, run_info
-from simdat_supervisor.run.clients import CLIENTS, DEFAULT_CLIENTS, IDS_CLIENT_NAME, client_specs
+from simdat_supervisor.run.clients import (
+    CLIENTS,
+    DEFAULT_CLIENTS,
+    IDS_CLIENT_NAME,
+    client_specs,
+    outside_clients,
+)
 from simdat_supervisor.run.interrupt import InterruptGuard, RunInterrupted
 from simdat_vehicle.errors import OutputError, VehicleError
 from simdat_vehicle.scenario.backend import make_backend
@@ -144,6 +150,10 @@ def load_run_scenario(config: RunConfig, warnings: list[str] | None = None) -> S
         preset_ecu_timing(scenario.vehicle)  # the preset's ECU timing file loads
     except (IdsError, VehicleError) as err:
         raise ConfigError(str(err)) from err
+    outside = outside_clients(config.clients, scenario)
+    if outside and config.mode != 'lockstep':
+        raise ConfigError(f'clients: {outside[0]} is no plug-in of the scenario '
+                          '(ids.detector): an outside IDS node can join lockstep runs only')
     if warnings is not None:
         warnings.extend(f'{config.scenario_path}: {note}' for note in notes)
     return scenario
