@@ -78,13 +78,6 @@ def parse_attacks(config: Sequence[Mapping[str, Any]], source: str = '<memory>',
     return tuple(out)
 
 
-def victim_message(attack_type: str, network: VehicleNetwork | None = None) -> str | None:
-    """The DBC message an attack of this type spoofs or replays on ``network``'s bus (default:
-    the packaged simdat DBC); None: it targets no message there."""
-    spoof = spoof_of(attack_type, network or VehicleNetwork.load())
-    return spoof.message if spoof is not None else None
-
-
 def _ramped(start: float, goal: float, share: float) -> float:
     """``goal`` exactly once the ramp is complete, else the point ``share`` of the way."""
     return goal if share >= 1.0 else start + (goal - start) * share
