@@ -35,7 +35,7 @@ from pydantic import Field, field_validator
 
 from simdat_ids.attacks.spoofs import unsupported
 from simdat_ids.errors import IdsError
-from simdat_ids.evaluation.suite import BENIGN
+from simdat_ids.evaluation.suite import BENIGN, Unavailable
 from simdat_supervisor.errors import ConfigError, SimdatError
 from simdat_supervisor.run.session import RunConfig, load_run_scenario
 from simdat_supervisor.sweep.grid import SweepPoint, packaged_scenarios_dir
@@ -164,14 +164,6 @@ class SuiteRunPlan:
                            output_dir=runs_dir / self.run_id, seed=self.seed,
                            mode='inprocess', duration_s=duration_s, clients=self.clients)
         return SweepPoint(index, self.run_id, params, config)
-
-
-@dataclass(frozen=True)
-class Unavailable:
-    """A (preset, attack) pair the suite leaves out, and the refusal that says why."""
-    preset: str
-    attack: str
-    reason: str
 
 
 @dataclass(frozen=True)
