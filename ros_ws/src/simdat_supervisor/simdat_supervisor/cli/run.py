@@ -19,7 +19,7 @@ from simdat_ids.demo import DEMO_SCENARIO_PATH
 from simdat_ids.evaluation.sim_eval import summarize_run
 from simdat_supervisor.can.bus_client import open_bridge
 from simdat_supervisor.can.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE
-from simdat_supervisor.errors import SimdatError, StallError
+from simdat_supervisor.errors import EXIT_INTERRUPTED, SimdatError, StallError
 from simdat_supervisor.lockstep.engine import Commit, InProcessTransport
 from simdat_supervisor.recording.integrity import load_signing_key, sign_manifest
 from simdat_supervisor.recording.manifest import read_manifest
@@ -37,8 +37,6 @@ from simdat_supervisor.run.session import (
 )
 from simdat_vehicle.outputs import check_outputs
 from simdat_vehicle.scenario.config import load_scenario
-
-EXIT_INTERRUPTED = 130
 
 
 def add_subparser(subparsers: Any) -> None:

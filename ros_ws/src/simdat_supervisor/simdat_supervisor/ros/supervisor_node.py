@@ -8,6 +8,7 @@ services, publishes /clock and the observer topics at each COMMIT, and records t
 
 from __future__ import annotations
 
+import faulthandler
 import json
 import sys
 import time
@@ -27,7 +28,14 @@ from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import RunEnd
 from simdat_msgs.msg import WorldState as WorldStateMsg
 from simdat_supervisor.can.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE
-from simdat_supervisor.errors import ConfigError, SimdatError, StallError
+from simdat_supervisor.errors import (
+    EXIT_CONFIG,
+    EXIT_INTERRUPTED,
+    EXIT_STALL,
+    ConfigError,
+    SimdatError,
+    StallError,
+)
 from simdat_supervisor.lockstep.engine import Commit
 from simdat_supervisor.lockstep.tick_phases import TickPhases
 from simdat_supervisor.recording.recorder import CLOCK_TOPIC, FRAMES_TOPIC, WORLD_TOPIC
@@ -63,9 +71,7 @@ from simdat_vehicle.scenario.config import (
 from simdat_vehicle.scenario.digest import scenario_digest
 
 SUMMARY_PREFIX = 'SIMDAT_SUMMARY '
-EXIT_CONFIG = 2
-EXIT_STALL = 3
-EXIT_INTERRUPTED = 130
+_SHUTDOWN_DUMP_S = 20.0
 
 
 MAX_TIMEOUT_S = 86_400.0
@@ -313,11 +319,15 @@ def main(args: list[str] | None = None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         code, reason = EXIT_INTERRUPTED, 'interrupted'
     finally:
+        # A shutdown that hung after the summary (seen once in CI) leaves every thread's stack
+        # in the log before the runner's 30 s grace ends.
+        faulthandler.dump_traceback_later(_SHUTDOWN_DUMP_S, exit=False)
         if lockstep and rclpy.ok():  # clients with exit_on_run_end:=true end with the run
             node.publish_run_end(_run_end(node, (ticks[0], ticks[1]), reason))
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     sys.exit(code)
 
 

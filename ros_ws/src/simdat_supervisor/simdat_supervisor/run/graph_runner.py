@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
-from simdat_supervisor.errors import ConfigError, SimdatError
+from simdat_supervisor.errors import EXIT_INTERRUPTED, ConfigError, SimdatError
 from simdat_supervisor.run import dds_shm
 from simdat_supervisor.run.clients import client_specs, outside_clients
 from simdat_supervisor.run.session import RunConfig, client_params
@@ -106,6 +106,7 @@ class LockstepGraph:
     log: Callable[[str], None] | None = None
     env: Mapping[str, str] = field(default_factory=dict)
     supervisor_params: Mapping[str, Any] = field(default_factory=dict)
+    run_end_grace_s: float = _RUN_END_GRACE_S   # after a client's clean exit on run end
     _procs: dict[str, _Process] = field(default_factory=dict)
     _summary: dict[str, Any] | None = None
     _signalled: set[str] = field(default_factory=set)
@@ -235,8 +236,10 @@ class LockstepGraph:
                     continue
                 if exited == 0:  # ended with the run (exit_on_run_end): the supervisor follows
                     clean_exit_at = clean_exit_at or time.monotonic()
-                    if time.monotonic() - clean_exit_at < _RUN_END_GRACE_S:
+                    if time.monotonic() - clean_exit_at < self.run_end_grace_s:
                         continue
+                    if self._summary is not None:
+                        return self._stop_after_summary(start)
                 self.stop()  # joins the readers: last_error is complete
                 reason = other.last_error or 'see its log above'
                 raise SimdatError(f'{other.name} exited with code {exited} before the '
@@ -244,6 +247,21 @@ class LockstepGraph:
             if timeout_s is not None and time.monotonic() - start > timeout_s:
                 raise SimdatError(f'supervisor still running after {timeout_s} s')
         proc.reader.join(timeout=5.0)
+        return GraphResult(code, self._summary, time.monotonic() - start)
+
+    def _stop_after_summary(self, start: float) -> GraphResult:
+        """The supervisor printed its summary (recording finalised) but hangs in shutdown.
+
+        The run itself is complete, so this is not a failed run: stop the process, say so,
+        and report the exit the summary implies.
+        """
+        if self.log is not None:
+            self.log(f'[runner] warning: supervisor still running {self.run_end_grace_s:.0f} s '
+                     'after its summary and its clients\' exit; stopping it (the recording '
+                     'was finalised before the summary)')
+        self.stop()
+        assert self._summary is not None
+        code = EXIT_INTERRUPTED if self._summary.get('interrupted') else 0
         return GraphResult(code, self._summary, time.monotonic() - start)
 
     def _killed(self, proc: _Process) -> bool:
