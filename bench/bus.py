@@ -2,17 +2,21 @@
 
 Closed loop: 50 IDs at 1 ms periods, each sender keeps a backlog of 20 frames per ID (one
 20 ms tick's worth), so the bus is saturated in every window; delivered frames are replaced
-at the next tick. Payloads carry a rolling counter, so frame lengths are not all cache hits.
+at the next tick, in delivery order. Two payload kinds: every payload distinct (each frame
+length computed afresh) and steady signals with an alive counter (lengths from the content
+cache). "Including frame building" adds building each ``CanFrame`` (payload and object) in
+this script. Each figure is the best of ``--repeat`` runs: on a shared machine the least
+disturbed run is the closest to an idle one (say so next to wall-clock figures).
 Prints figures; asserts nothing (timings belong here, not in tests).
 
-    . tools/env.sh && python bench/bus.py   (wall and CPU time; a JSON line at the end)
+    . tools/env.sh && python bench/bus.py [--repeat 5] [--ticks 500]   (JSON line at the end)
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
-from collections import Counter
 from typing import Callable
 
 from simdat_supervisor.can.bits import data_frame_bits
@@ -35,60 +39,82 @@ def _steady(can_id: int, n: int) -> bytes:
     return bytes((0x12, can_id & 0xFF, 0x34, 0x56, n % 15, 0, 0, (can_id + n % 15) & 0xFF))
 
 
-def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500) -> dict[str, float]:
+def run_once(payload: Callable[[int, int], bytes], ticks: int) -> dict[str, float]:
+    """One closed-loop run: simulated seconds, frames, bits, and wall/CPU seconds spent."""
     data_frame_bits.cache_clear()
-
-    def _frame(can_id: int, n: int, release_ns: int) -> CanFrame:
-        return CanFrame(can_id, payload(can_id, n), sender='bench', queued_time_ns=release_ns)
-
-    print(f'-- {label}')
+    clock, cpu = time.perf_counter, time.process_time
     bus = ForensicBus(500_000)
-    sent = Counter[int]()
-    bus.submit(_frame(i, n, n * PERIOD_NS) for i in IDS for n in range(BACKLOG))
-    for i in IDS:
-        sent[i] = BACKLOG
-    frames = 0
-    bits = 0
-    busy_ns = 0
-    bus_s = 0.0
-    started, started_cpu = time.perf_counter(), time.process_time()
+    bus.submit(CanFrame(i, payload(i, n), sender='bench', queued_time_ns=n * PERIOD_NS)
+               for i in IDS for n in range(BACKLOG))
+    sent = dict.fromkeys(IDS, BACKLOG)
+    frames = bits = busy_ns = 0
+    bus_s = bus_cpu_s = 0.0
+    started, started_cpu = clock(), cpu()
     for tick in range(ticks):
-        t0 = time.perf_counter()
+        t0, c0 = clock(), cpu()
         window = bus.advance((tick + 1) * TICK_NS)
-        bus_s += time.perf_counter() - t0
+        bus_s += clock() - t0
+        bus_cpu_s += cpu() - c0
         frames += len(window.frames)
         bits += window.bits
         busy_ns += window.busy_ns
-        refill = Counter(f.arbitration_id for f in window.frames)
+        # Refill what the bus delivered, in delivery order (each ID stays a FIFO).
         release_ns = (tick + 1) * TICK_NS
         new = []
-        for can_id in IDS:
-            for _ in range(refill[can_id]):
-                new.append(_frame(can_id, sent[can_id], release_ns))
-                sent[can_id] += 1
-        t0 = time.perf_counter()
+        for delivered in window.frames:
+            can_id = delivered.arbitration_id
+            n = sent[can_id]
+            sent[can_id] = n + 1
+            new.append(CanFrame(can_id, payload(can_id, n), sender='bench',
+                                queued_time_ns=release_ns))
+        t0, c0 = clock(), cpu()
         bus.submit(new)
-        bus_s += time.perf_counter() - t0
-    wall_s = time.perf_counter() - started
-    cpu_s = time.process_time() - started_cpu
-    sim_s = ticks * TICK_NS / 1e9
-    print(f'simulated {sim_s:.1f} s of a saturated 500 kbit/s bus: {frames} frames, {bits} bits, '
-          f'load {busy_ns / (ticks * TICK_NS):.4f}, pending at end {bus.pending_count}')
-    print(f'real bus: {frames / sim_s:,.0f} frames/s')
-    print(f'forensic bus (submit + advance): {bus_s:.3f} s wall, {frames / bus_s:,.0f} '
-          f'simulated frames/s, {sim_s / bus_s:.1f}x real time')
-    print(f'incl. building the frames in this script: {wall_s:.3f} s wall, '
-          f'{frames / wall_s:,.0f} frames/s, {sim_s / wall_s:.1f}x real time; '
-          f'{cpu_s:.3f} s CPU, {sim_s / cpu_s:.1f}x real time in CPU time (shared machine)')
-    return {'bus_x_real_time': round(sim_s / bus_s, 1),
-            'incl_building_x_real_time': round(sim_s / wall_s, 1),
-            'incl_building_x_real_time_cpu': round(sim_s / cpu_s, 1)}
+        bus_s += clock() - t0
+        bus_cpu_s += cpu() - c0
+    return {'sim_s': ticks * TICK_NS / 1e9, 'frames': frames, 'bits': bits,
+            'load': busy_ns / (ticks * TICK_NS), 'pending': bus.pending_count,
+            'bus_s': bus_s, 'bus_cpu_s': bus_cpu_s,
+            'wall_s': clock() - started, 'cpu_s': cpu() - started_cpu}
+
+
+def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500,
+        repeat: int = 5) -> dict[str, float]:
+    """Best of ``repeat`` runs of ``run_once``; prints them and returns x-real-time figures."""
+    runs = [run_once(payload, ticks) for _ in range(repeat)]
+    first = runs[0]
+    sim_s, frames = first['sim_s'], first['frames']
+
+    def best(key: str) -> float:
+        return min(r[key] for r in runs)
+
+    print(f'-- {label}')
+    print(f'simulated {sim_s:.1f} s of a saturated 500 kbit/s bus: {frames} frames, '
+          f'{first["bits"]} bits, load {first["load"]:.4f}, pending at end {first["pending"]}'
+          f' (real bus: {frames / sim_s:,.0f} frames/s)')
+    print(f'forensic bus (submit + advance), best of {repeat}: {best("bus_s"):.3f} s wall '
+          f'= {sim_s / best("bus_s"):.1f}x real time; {best("bus_cpu_s"):.3f} s CPU '
+          f'= {sim_s / best("bus_cpu_s"):.1f}x')
+    print(f'incl. building the frames: {best("wall_s"):.3f} s wall = '
+          f'{sim_s / best("wall_s"):.1f}x real time, {1e6 * best("wall_s") / frames:.2f} us '
+          f'per frame; {best("cpu_s"):.3f} s CPU = {sim_s / best("cpu_s"):.1f}x '
+          '(wall figures inflated on a shared machine)')
+    return {'bus_x_real_time': round(sim_s / best('bus_s'), 1),
+            'bus_x_real_time_cpu': round(sim_s / best('bus_cpu_s'), 1),
+            'incl_building_x_real_time': round(sim_s / best('wall_s'), 1),
+            'incl_building_x_real_time_cpu': round(sim_s / best('cpu_s'), 1)}
 
 
 def main() -> None:
-    figures = {'distinct': run(_distinct, 'every payload distinct (no content-cache hits)'),
-               'steady': run(_steady, 'steady signals + alive counter (content cache hits)')}
-    print(json.dumps({'bench': 'bus', **figures}))
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--repeat', type=int, default=5, help='best of N runs (default 5)')
+    parser.add_argument('--ticks', type=int, default=500, help='20 ms ticks per run')
+    args = parser.parse_args()
+    figures = {
+        'distinct': run(_distinct, 'every payload distinct (no content-cache hits)',
+                        args.ticks, args.repeat),
+        'steady': run(_steady, 'steady signals + alive counter (content cache hits)',
+                      args.ticks, args.repeat)}
+    print(json.dumps({'bench': 'bus', 'repeat': args.repeat, **figures}))
 
 
 if __name__ == '__main__':

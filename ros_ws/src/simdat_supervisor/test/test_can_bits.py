@@ -116,3 +116,15 @@ def test_arbitration_key_order() -> None:
     assert arbitration_key(0x0FF << 18 | 0x3FFFF, True) < arbitration_key(0x100, False)
     assert arbitration_key(5, True) < arbitration_key(6, True)
     assert arbitration_key(0x7FF, False) == 0x7FF << 21  # the forensic bus inlines this
+
+
+@given(st.booleans(), st.integers(0, 0x1FFFFFFF),
+       st.lists(st.sampled_from((0x00, 0xFF, 0x3C, 0xC3, 0x0F, 0xF0, 0x55)), max_size=8))
+def test_table_length_equals_bit_by_bit_stuffing(extended: bool, raw_id: int,
+                                                 data: list[int]) -> None:
+    # Runs of equal bits across bytes: the per-byte tables (CRC by position, stuffing with
+    # the count in the state) against the plain one-bit-at-a-time stuffing automaton.
+    can_id = raw_id if extended else raw_id & 0x7FF
+    value, width = frame_bit_stream(can_id, bytes(data), extended)
+    expected = width + stuff_bit_count(value, width) + 13
+    assert data_frame_bits.__wrapped__(can_id, bytes(data), extended) == expected

@@ -187,7 +187,13 @@ def test_stamp_copies_every_field() -> None:
     assert names == ['arbitration_id', 'data', 'is_extended_id', 'sender', 'tick',
                      'queued_time_ns', 'bus_time_ns']
     frame = CanFrame(0x1234567, b'\x01', True, 'x', 9, 77)
-    assert forensic_bus._stamped(frame, 1234) == frame.delivered(1234)
+    stamped = forensic_bus._stamped(frame, 1234)
+    assert type(stamped) is CanFrame and stamped == frame.delivered(1234)
+    assert hash(stamped) == hash(frame.delivered(1234))
+    # the copy is built in a twin slot layout and re-classed: the layouts must stay equal
+    assert forensic_bus._Stamping.__slots__ == CanFrame.__slots__ == tuple(names)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        stamped.bus_time_ns = 0  # type: ignore[misc]
 
 
 def test_errors() -> None:

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import numpy as np
+
 from simdat_vehicle.can.frame import CanFrame
 
 CRC15_POLY = 0x4599
@@ -122,35 +124,69 @@ def stuff_bit_count(value: int, width: int) -> int:
     return stuffed
 
 
+def _shift_bytes(crc: int, count: int) -> int:
+    """The CRC-15 register after ``count`` zero bytes: crc * x^(8 count) mod P."""
+    for _ in range(count):
+        crc = ((crc << 8) & CRC15_MASK) ^ _CRC15_TABLE[(crc >> 7) & 0xFF]
+    return crc
+
+
+# The CRC is linear: the register after DATA is the header's register shifted over the data
+# plus, for each data byte, that byte's CRC shifted over the bytes after it. _CRC15_AT[n][i]
+# is that table for byte i of n (one lookup and one XOR per byte instead of a shift register).
+_CRC15_SHIFTED = [_CRC15_TABLE]
+for _ in range(7):
+    _CRC15_SHIFTED.append(tuple(_shift_bytes(crc, 1) for crc in _CRC15_SHIFTED[-1]))
+_CRC15_AT = tuple(tuple(_CRC15_SHIFTED[dlc - 1 - position] for position in range(dlc))
+                  for dlc in range(9))
+
+# Stuffing with the count carried in the state: (stuff bits * 10 + run * 2 + last) << w |
+# chunk -> the same after the chunk; 8-bit chunks for data bytes, 8 + 7 bits for the CRC.
+# The count starts at 0 after the header: 64 data + 15 CRC bits hold at most 20 stuff bits
+# (one after the first bit, then one per 4), so every entry is a small int (<= 209).
+_MAX_STUFFED = 20
+
+
+def _make_counting_stuff_table(width: int) -> tuple[int, ...]:
+    """Built with numpy at import (a Python loop over its 53 760 entries takes ~20 ms)."""
+    plain = np.array(_STUFF8 if width == 8 else _STUFF7, dtype=np.int64).reshape(10, -1, 2)
+    stuffed = np.arange(_MAX_STUFFED + 1)[:, None, None]
+    counted = np.minimum(stuffed + plain[None, :, :, 1], _MAX_STUFFED) * 10 + plain[..., 0]
+    return tuple(counted.ravel().tolist())
+
+
+_COUNT8 = _make_counting_stuff_table(8)
+_COUNT7 = _make_counting_stuff_table(7)
+
+
 @lru_cache(maxsize=4096)
-def _header_state(arbitration_id: int, dlc: int, is_extended_id: bool) -> tuple[int, int, int]:
-    """CRC register, stuffing state and stuff bits after SOF..DLC of a data frame."""
+def _header_state(arbitration_id: int, dlc: int,
+                  is_extended_id: bool) -> tuple[int, int, int]:
+    """After SOF..DLC of a data frame: the CRC register shifted over ``dlc`` data bytes, the
+    stuffing state (run * 2 + last bit) and the header's stuff bits plus the fixed bits."""
     header, width = _header(arbitration_id, dlc, is_extended_id)
     run, last, stuffed = 0, 0, 0
     for shift in range(width - 1, -1, -1):
         run, last, extra = _stuff_step(run, last, (header >> shift) & 1)
         stuffed += extra
-    return crc15(header, width), (run << 1) | last, stuffed
+    fixed_bits = width + 8 * dlc + CRC_BITS + TRAILER_BITS
+    return _shift_bytes(crc15(header, width), dlc), (run << 1) | last, fixed_bits + stuffed
 
 
 @lru_cache(maxsize=1 << 16)
 def data_frame_bits(arbitration_id: int, data: bytes, is_extended_id: bool = False) -> int:
     """Exact length of a data frame in bits, incl. stuff bits and the 3-bit intermission.
 
-    Hot path of the forensic bus: header state cached per (ID, DLC), then one CRC and one
-    stuffing table step per data byte, and two stuffing steps for the CRC sequence.
+    Hot path of the forensic bus: header state cached per (ID, DLC), then one CRC lookup and
+    one stuffing lookup per data byte, and two stuffing lookups for the CRC sequence.
     """
-    crc, state, stuffed = _header_state(arbitration_id, len(data), is_extended_id)
-    crc_table, stuff8 = _CRC15_TABLE, _STUFF8
-    for byte in data:
-        crc = ((crc << 8) & CRC15_MASK) ^ crc_table[((crc >> 7) ^ byte) & 0xFF]
-        state, extra = stuff8[(state << 8) | byte]
-        stuffed += extra
-    state, extra = stuff8[(state << 8) | (crc >> 7)]
-    stuffed += extra
-    stuffed += _STUFF7[(state << 7) | (crc & 0x7F)][1]
-    header_bits = HEADER_BITS_EXTENDED if is_extended_id else HEADER_BITS_STANDARD
-    return header_bits + 8 * len(data) + CRC_BITS + stuffed + TRAILER_BITS
+    crc, state, header_bits = _header_state(arbitration_id, len(data), is_extended_id)
+    count8 = _COUNT8
+    for table, byte in zip(_CRC15_AT[len(data)], data, strict=True):
+        crc ^= table[byte]
+        state = count8[(state << 8) | byte]
+    state = _COUNT7[(count8[(state << 8) | (crc >> 7)] << 7) | (crc & 0x7F)]
+    return header_bits + state // 10
 
 
 def frame_bits(frame: CanFrame) -> int:

@@ -70,13 +70,44 @@ class BusWindow:
         return self.busy_ns / length_ns if length_ns > 0 else 0.0
 
 
-def _stamped(frame: CanFrame, bus_time_ns: int) -> CanFrame:
-    """``frame.delivered(bus_time_ns)`` at half the cost of ``dataclasses.replace``.
+class _Stamping:
+    """CanFrame's slot layout without its frozen ``__setattr__``, to build stamped copies.
 
-    test_forensic_bus checks that the fields copied here are all the fields of CanFrame.
+    A delivered frame is built as a ``_Stamping`` with plain slot stores and then becomes a
+    CanFrame by ``__class__`` assignment (CPython allows it between identical slot layouts and
+    raises TypeError otherwise, so a changed CanFrame cannot be copied wrongly). Half the cost
+    of the slot setters, a third of ``CanFrame(...)``; test_forensic_bus checks the layout.
     """
-    return CanFrame(frame.arbitration_id, frame.data, frame.is_extended_id, frame.sender,
-                    frame.tick, frame.queued_time_ns, bus_time_ns)
+
+    __slots__ = ('arbitration_id', 'data', 'is_extended_id', 'sender', 'tick',
+                 'queued_time_ns', 'bus_time_ns')
+    arbitration_id: int
+    data: bytes
+    is_extended_id: bool
+    sender: str
+    tick: int
+    queued_time_ns: int
+    bus_time_ns: int
+
+
+_NEW = object.__new__
+
+
+def _stamped(frame: CanFrame, bus_time_ns: int) -> CanFrame:
+    """``frame.delivered(bus_time_ns)`` at a fifth of the cost of ``dataclasses.replace``.
+
+    The fields were checked when ``frame`` was built. ``advance`` inlines this.
+    """
+    copy = _NEW(_Stamping)
+    copy.arbitration_id = frame.arbitration_id
+    copy.data = frame.data
+    copy.is_extended_id = frame.is_extended_id
+    copy.sender = frame.sender
+    copy.tick = frame.tick
+    copy.queued_time_ns = frame.queued_time_ns
+    copy.bus_time_ns = bus_time_ns
+    copy.__class__ = CanFrame  # type: ignore[assignment]
+    return copy  # type: ignore[return-value]
 
 
 def bit_time_ns(bitrate_bps: int) -> int:
@@ -172,6 +203,8 @@ class ForensicBus:
             self._in_flight = None
         if idle_ns < start_ns:
             idle_ns = start_ns
+        faults = self.faults
+        append = delivered.append
         while True:
             now_ns = idle_ns
             if not ready:
@@ -185,8 +218,8 @@ class ForensicBus:
                 release_ns, seq, key, frame_bits, frame = pop(future)
                 push(ready, (key, release_ns, seq, frame_bits, frame))
             entry = pop(ready)
-            _, _, _, frame_bits, frame = entry
-            if self.faults is not None:
+            frame_bits, frame = entry[3], entry[4]
+            if faults is not None:
                 verdict = self._fault(entry, now_ns, idle_ns, end_ns)
                 if verdict is not None:
                     idle_ns, extra_busy, copy = verdict
@@ -197,11 +230,22 @@ class ForensicBus:
                         continue
             idle_ns = now_ns + frame_bits * bit_ns
             eof_ns = idle_ns - tail_ns
-            busy_ns += (idle_ns if idle_ns < end_ns else end_ns) - now_ns
             if eof_ns > end_ns:
+                busy_ns += (idle_ns if idle_ns < end_ns else end_ns) - now_ns
                 self._in_flight = (frame, eof_ns, frame_bits)
                 break
-            delivered.append(_stamped(frame, eof_ns))
+            busy_ns += (idle_ns if idle_ns < end_ns else end_ns) - now_ns
+            # _stamped(frame, eof_ns) inlined: once per frame of the run
+            stamped = _NEW(_Stamping)
+            stamped.arbitration_id = frame.arbitration_id
+            stamped.data = frame.data
+            stamped.is_extended_id = frame.is_extended_id
+            stamped.sender = frame.sender
+            stamped.tick = frame.tick
+            stamped.queued_time_ns = frame.queued_time_ns
+            stamped.bus_time_ns = eof_ns
+            stamped.__class__ = CanFrame  # type: ignore[assignment]
+            append(stamped)  # type: ignore[arg-type]
             bits += frame_bits
         if self.faults is not None:
             self._count_idle(idle_ns, end_ns)
