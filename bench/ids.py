@@ -3,16 +3,18 @@
 Rule sets: 'paper' = road_profile_paper.yaml trained on the capture's benign start (the rules
 before issue 12); 'new' = road_profile.yaml with the shipped road_model.json (clock-offset
 periodicity, tail thresholds). Detection only (the log is read once, outside the timing);
-best of REPEATS. Prints figures only.
+best of REPEATS. Prints figures only (``--json``: also one JSON line).
 
-Run: bash -c '. tools/env.sh && python bench/ids.py'
+Run: bash -c '. tools/env.sh && python bench/ids.py [--json]'
 """
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -34,16 +36,12 @@ def _road() -> Path:
     return ROOT / '..' / 'shared' / 'data' / 'road'
 
 
-def main() -> int:
-    road = _road()
-    if not (road / 'metadata.json').exists():
-        print(f'ROAD data not found at {road}; nothing to measure')
-        return 0
+def measure_all(road: Path) -> dict[str, dict[str, Any]]:
+    """Per capture and rule set: frames, read and detect time [s], frames/s, x real time."""
     paper = load_profile(CONFIG / 'road_profile_paper.yaml')
     new = load_profile(CONFIG / 'road_profile.yaml')
     shipped = Model.load(CONFIG / 'road_model.json')
-    print(f'{"capture":<30} {"rules":<6} {"frames":>7} {"read_s":>7} {"detect_s":>8}'
-          f' {"frames/s":>11} {"x real time":>11}')
+    out: dict[str, dict[str, Any]] = {}
     for log in sorted(road.glob('*_attack_1.log')):
         t0 = time.perf_counter()
         batch, report = read_log(log)
@@ -59,8 +57,27 @@ def main() -> int:
                 detector.detect_columns(batch)
                 best = min(best, time.perf_counter() - t0)
             fps = len(batch) / best
-            print(f'{log.name:<30} {name:<6} {len(batch):>7} {read_s:>7.3f} {best:>8.4f}'
-                  f' {fps:>11,.0f} {fps / capture_fps:>11,.0f}')
+            out[f'{log.stem} {name}'] = {
+                'capture': log.name, 'rules': name, 'frames': len(batch), 'read_s': read_s,
+                'detect_s': best, 'frames_per_s': fps, 'x_real_time': fps / capture_fps}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    road = _road()
+    if not (road / 'metadata.json').exists():
+        print(f'ROAD data not found at {road}; nothing to measure')
+        return 0
+    rows = measure_all(road)
+    print(f'{"capture":<30} {"rules":<6} {"frames":>7} {"read_s":>7} {"detect_s":>8}'
+          f' {"frames/s":>11} {"x real time":>11}')
+    for r in rows.values():
+        print(f'{r["capture"]:<30} {r["rules"]:<6} {r["frames"]:>7} {r["read_s"]:>7.3f}'
+              f' {r["detect_s"]:>8.4f} {r["frames_per_s"]:>11,.0f} {r["x_real_time"]:>11,.0f}')
+    if '--json' in args:
+        print(json.dumps({'bench': 'ids', 'repeats': REPEATS, 'captures': rows},
+                         sort_keys=True))
     return 0
 
 

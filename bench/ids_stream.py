@@ -1,7 +1,9 @@
 """Cost of the in-loop (streaming) IDS per frame and per tick (issue 14 target: <= 20 us/frame).
 
 Two workloads, each fed tick by tick to a fresh ``StreamingDetector`` (frames are prepared
-first, outside the timing; SecOC verification included where the run has it):
+first, outside the timing; SecOC verification included where the run has it), on its
+per-frame path (the default, ``detection/frame_stream.py``) and, with ``--compare``, on the
+vectorised context path too (``per_frame=False``, the path before issue 14's per-frame work):
 
 - sim: the frames the IDS client was handed per tick in an in-process run of a scenario
   (default: the demo drive, 30 s), with the scenario's profile and model (simdat_profile.yaml,
@@ -9,10 +11,13 @@ first, outside the timing; SecOC verification included where the run has it):
 - road: each shared ROAD capture cut into 20 ms slices, with road_profile.yaml and the
   shipped road_model.json (clock-offset periodicity); skipped when /work/shared/data is absent.
 
-``--rules`` adds the CPU time per tick spent in each rule's entry point (sim workload).
+``--rules`` adds the CPU time per tick spent in each rule's per-frame entry point (sim
+workload). ``--offline`` adds the offline throughput of ``bench/ids.py`` (frames/s of one
+``Detector.detect_columns`` over each ROAD capture, both rule sets) measured in the same run.
 Best of ``--repeats`` passes, wall time and (the machine is shared) CPU time of this process;
 us/tick counts ticks that delivered frames. Prints a table and, with ``--json``, one JSON line.
-Run: bash -c '. tools/env.sh && python bench/ids_stream.py [--json] [--scenario F]'
+Run: bash -c '. tools/env.sh && python bench/ids_stream.py [--json] [--compare] [--offline]
+[--scenario F]'
 """
 
 from __future__ import annotations
@@ -96,13 +101,15 @@ def road_ticks(log: Path) -> list[FrameBatch]:
                                                               strict=True)]
 
 
-def measure(detector: Detector, ticks: list[FrameBatch], repeats: int) -> dict[str, float]:
+def measure(detector: Detector, ticks: list[FrameBatch], repeats: int,
+            per_frame: bool = True) -> dict[str, float]:
     """Best-of-``repeats`` cost of feeding ``ticks`` to a fresh streaming detector."""
     frames = sum(len(b) for b in ticks)
     best = cpu = float('inf')
     for _ in range(repeats):
         # A fresh detector per pass (the SecOC verifier remembers freshness values).
-        stream = StreamingDetector(Detector(detector.profile, detector.model, detector.secoc))
+        stream = StreamingDetector(Detector(detector.profile, detector.model, detector.secoc),
+                                   per_frame=per_frame)
         t0, c0 = time.perf_counter(), time.process_time()
         for batch in ticks:
             stream.feed_batch(batch)
@@ -140,27 +147,27 @@ class _RuleTimes:
 
 
 def rule_breakdown(detector: Detector, ticks: list[FrameBatch]) -> dict[str, float]:
-    """CPU microseconds per tick with frames spent in each rule (one pass)."""
-    from simdat_ids.rules import (
-        burst,
-        clock_offset,
-        integrity,
-        kinematic,
-        periodicity,
-        range_rule,
-    )
-    from simdat_ids.rules.features import Features
+    """CPU microseconds per tick with frames spent in each rule's per-frame path (one pass;
+    the timer calls, one pair per rule and frame, are included in the figures)."""
+    from simdat_ids.rules.burst_stream import BurstStream
+    from simdat_ids.rules.clock_offset import GridTracker
+    from simdat_ids.rules.frame_view import FrameView
+    from simdat_ids.rules.integrity_stream import IntegrityStream
+    from simdat_ids.rules.kinematic_stream import KinematicStream
+    from simdat_ids.rules.periodicity_stream import PeriodicityStream
+    from simdat_ids.rules.range_stream import RangeStream
     from simdat_ids.rules.secoc_rule import SecOcChecker
 
     times = _RuleTimes()
-    for owner, attr, label in ((kinematic, 'check_stateful', 'kinematic'),
-                               (periodicity, 'check', 'periodicity'),
-                               (clock_offset, 'grid_tracker_alerts', 'clock_offset'),
-                               (range_rule, 'check', 'range'), (burst, 'check', 'burst'),
-                               (integrity, 'check', 'integrity'),
-                               (SecOcChecker, 'check', 'secoc')):
+    for owner, attr, label in ((PeriodicityStream, 'frame', 'periodicity'),
+                               (GridTracker, 'feed', 'clock_offset'),
+                               (RangeStream, 'frame', 'range'), (BurstStream, 'frame', 'burst'),
+                               (KinematicStream, 'frame', 'kinematic'),
+                               (KinematicStream, 'end_batch', 'kinematic_track'),
+                               (IntegrityStream, 'frame', 'integrity'),
+                               (SecOcChecker, 'check_frame', 'secoc'),
+                               (FrameView, 'decode', 'decode')):
         times.wrap(owner, attr, label)
-    times.wrap(Features, 'of', 'features', static=True)
     try:
         stream = StreamingDetector(Detector(detector.profile, detector.model, detector.secoc))
         c0 = time.process_time()
@@ -182,32 +189,53 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--json', action='store_true', help='also print one JSON line')
     parser.add_argument('--rules', action='store_true',
                         help='also print CPU us per tick spent in each rule (sim workload)')
+    parser.add_argument('--compare', action='store_true',
+                        help='also measure the vectorised context path (per_frame=False)')
+    parser.add_argument('--offline', action='store_true',
+                        help="also measure bench/ids.py's offline frames/s in this run")
     args = parser.parse_args(argv)
-    rows: dict[str, dict[str, float]] = {}
+    paths = [('per_frame', True)] + ([('vectorised', False)] if args.compare else [])
+    workloads: list[tuple[str, Detector, list[FrameBatch]]] = []
     detector, ticks = sim_ticks(args.scenario)
-    rows[f'sim:{args.scenario.stem}'] = measure(detector, ticks, args.repeats)
+    workloads.append((f'sim:{args.scenario.stem}', detector, ticks))
     breakdown = rule_breakdown(detector, ticks) if args.rules else {}
     road = _road()
     if (road / 'metadata.json').is_file():
         road_detector = Detector(load_profile(CONFIG / 'road_profile.yaml'),
                                  Model.load(CONFIG / 'road_model.json'))
         for log in sorted(road.glob('*_attack_1.log')):
-            rows[f'road:{log.stem}'] = measure(road_detector, road_ticks(log), args.repeats)
+            workloads.append((f'road:{log.stem}', road_detector, road_ticks(log)))
     else:
         print(f'ROAD data not found at {road}; sim only')
-    print(f'{"workload":<36} {"frames":>7} {"ticks":>6} {"frames/tick":>11} {"us/frame":>9}'
+    rows: dict[str, dict[str, float]] = {}
+    for name, det, parts in workloads:
+        for label, per_frame in paths:
+            key = name if label == 'per_frame' else f'{name} [{label}]'
+            rows[key] = measure(det, parts, args.repeats, per_frame)
+    offline: dict[str, Any] = {}
+    if args.offline:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import ids as offline_bench
+
+        offline = offline_bench.measure_all(road)
+    print(f'{"workload":<49} {"frames":>7} {"ticks":>6} {"frames/tick":>11} {"us/frame":>9}'
           f' {"us/tick":>9} {"cpu us/frame":>12}')
     for name, r in rows.items():
-        print(f'{name:<36} {r["frames"]:>7} {r["ticks"]:>6} {r["frames_per_tick"]:>11.1f}'
+        print(f'{name:<49} {r["frames"]:>7} {r["ticks"]:>6} {r["frames_per_tick"]:>11.1f}'
               f' {r["us_per_frame"]:>9.1f} {r["us_per_tick"]:>9.1f}'
               f' {r["cpu_us_per_frame"]:>12.1f}')
     if breakdown:
         print(f'CPU us per tick by rule, sim:{args.scenario.stem} (one pass, timers included):')
         for name, us in breakdown.items():
             print(f'  {name:<14} {us:>8.1f}')
+    if offline:
+        print('offline (bench/ids.py, same run):')
+        for name, r in offline.items():
+            print(f'  {name:<40} {r["frames_per_s"]:>12,.0f} frames/s')
     if args.json:
         print(json.dumps({'bench': 'ids_stream', 'repeats': args.repeats, 'workloads': rows,
-                          'rules_cpu_us_per_tick': breakdown}, sort_keys=True))
+                          'rules_cpu_us_per_tick': breakdown, 'offline': offline},
+                         sort_keys=True))
     return 0
 
 

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from simdat_ids.detection.alerts import SEVERITY_HIGH, Alert, AlertColumns, to_alerts
+from simdat_ids.detection.frame_stream import FrameStream
 from simdat_ids.detection.frames import FrameBatch, last_index_per_key
 from simdat_ids.detection.model import Model
 from simdat_ids.detection.profile import Profile
@@ -104,13 +105,15 @@ class Detector:
 class StreamingDetector:
     """Tick-by-tick front end for the lockstep node; frame indices count from the first feed.
 
-    Each feed runs the rules on the context kept from earlier feeds plus the new frames and
-    returns the alerts of the new frames, plus, with clock-offset periodicity, alerts of
-    earlier frames whose id acquired its grid in a block that has just closed (``flush``
-    closes the last block at the end of a stream).
+    Each feed returns the alerts of the new frames, plus, with clock-offset periodicity,
+    alerts of earlier frames whose id acquired its grid in a block that has just closed
+    (``flush`` closes the last block at the end of a stream). By default the rules run frame
+    by frame over per-id state (``frame_stream.FrameStream``); ``per_frame=False`` runs the
+    vectorised rules on the context kept from earlier feeds plus the new frames instead (the
+    reference path, and faster for feeds of thousands of frames).
     """
 
-    def __init__(self, detector: Detector) -> None:
+    def __init__(self, detector: Detector, per_frame: bool = True) -> None:
         self.detector = detector
         self._context = FrameBatch.empty()  # times: the monotone envelope (Features.time_ns)
         self._next_index = 0
@@ -126,6 +129,7 @@ class StreamingDetector:
                       and model.clock_offset is not None else None)
         # The SecOC verifier is sequential: it sees every frame exactly once, never context.
         self._secoc = detector.secoc_checker()
+        self._frames = FrameStream(detector, self._secoc, self._grid) if per_frame else None
 
     def feed(self, frames: Sequence[CanFrame], tick: int) -> list[Alert]:
         """Frames the bus delivered during ``tick``, in bus order; returns their alerts."""
@@ -137,6 +141,10 @@ class StreamingDetector:
         """Detect on a batch of new frames, with the context kept from earlier batches."""
         if len(batch) == 0:
             return []
+        if self._frames is not None:
+            alerts, grids = self._frames.feed(batch, self._next_index)
+            self._next_index += len(batch)
+            return _merged(alerts, grids) if any(len(g.columns) for g in grids) else alerts
         n_ctx = len(self._context)
         ext = FrameBatch.concat([self._context, batch])
         feat = Features.of(ext)
@@ -218,11 +226,10 @@ class SilenceMonitor:
 
     def observe(self, batch: FrameBatch) -> None:
         """Note the last frame time of every id in batch."""
-        keys = batch.key
-        for i in last_index_per_key(keys).tolist():
-            k = int(keys[i])
-            self._last_ns[k] = int(batch.time_ns[i])
-            self._reported.discard(k)
+        last, reported = self._last_ns, self._reported
+        for k, t in zip(batch.key.tolist(), batch.time_ns.tolist(), strict=True):
+            last[k] = t  # bus order: the last one wins
+            reported.discard(k)
 
     def check(self, now_ns: int) -> list[Alert]:
         """Alerts for periodic ids silent for longer than their tolerance at now_ns [ns]."""

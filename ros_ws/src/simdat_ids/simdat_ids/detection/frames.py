@@ -128,13 +128,18 @@ class FrameBatch:
     @staticmethod
     def from_frames(frames: Sequence[CanFrame]) -> FrameBatch:
         """Frames in bus order; a frame not yet on the bus is stamped with its queued time."""
+        n = len(frames)
         times = [f.bus_time_ns if f.bus_time_ns != NOT_SENT_NS else f.queued_time_ns
                  for f in frames]
-        return FrameBatch.from_arrays(
-            times,
-            [f.arbitration_id for f in frames],
-            [f.data for f in frames],
-            [f.is_extended_id for f in frames],
+        # One buffer of zero-padded payloads (classic CAN: at most 8 bytes, CanFrame checks).
+        payload = np.frombuffer(b''.join([bytes(f.data).ljust(8, b'\0') for f in frames]),
+                                np.uint8).reshape(n, 8).copy()
+        return FrameBatch(
+            np.array(times, np.int64),
+            np.array([f.arbitration_id for f in frames], np.uint32),
+            np.array([len(f.data) for f in frames], np.uint8),
+            payload,
+            np.array([f.is_extended_id for f in frames], bool),
         )
 
     @staticmethod

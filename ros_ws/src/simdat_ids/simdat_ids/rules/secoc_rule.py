@@ -81,23 +81,28 @@ class SecOcChecker:
             return out.build()
         keys = batch.key
         rows = np.nonzero(np.isin(keys, np.fromiter(self.messages, np.int64)))[0]
-        period = self.context.tick_period_ns
         for row in rows.tolist():
-            msg = self.messages[int(keys[row])]
             pdu = batch.data[row, : batch.dlc[row]].tobytes()
-            tick = int(batch.time_ns[row]) // period + 1
-            result = self.verifier.verify(msg.layout, pdu, tick)
-            if result.ok:
-                self._armed[msg.frame_key] = True
-                continue
-            tail = pdu[msg.layout.authentic_bytes:]
-            if not self._armed[msg.frame_key] and tail and not any(tail):
-                self.unsecured += 1
-                continue
-            verdict = result.verdict
-            out.add(np.array([row]), np.array([1.0]), 0.0, _SEVERITY[verdict],
-                    f'{msg.name} SecOC {verdict.value}')
+            got = self.check_frame(int(keys[row]), pdu, int(batch.time_ns[row]))
+            if got is not None:
+                out.add(np.array([row]), np.array([1.0]), 0.0, got[0], got[1])
         return out.build()
+
+    def check_frame(self, key: int, pdu: bytes, time_ns: int) -> tuple[int, str] | None:
+        """Verify one frame of a secured id key (payload ``pdu``, bus time [ns]): None when it
+        passes, else the alert's (severity, detail)."""
+        msg = self.messages[key]
+        tick = time_ns // self.context.tick_period_ns + 1
+        result = self.verifier.verify(msg.layout, pdu, tick)
+        if result.ok:
+            self._armed[key] = True
+            return None
+        tail = pdu[msg.layout.authentic_bytes:]
+        if not self._armed[key] and tail and not any(tail):
+            self.unsecured += 1
+            return None
+        verdict = result.verdict
+        return _SEVERITY[verdict], f'{msg.name} SecOC {verdict.value}'
 
 
 def calibrate(batch: FrameBatch, messages: Sequence[SecuredMessage],

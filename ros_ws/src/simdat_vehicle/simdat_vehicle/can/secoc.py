@@ -37,6 +37,12 @@ def aes_cmac(key: bytes, message: bytes) -> bytes:
     return mac.finalize()
 
 
+def keyed_cmac(key: bytes) -> cmac.CMAC:
+    """A keyed AES-128-CMAC template: ``copy()`` it per message (about 6x cheaper than keying
+    a new one each time; the template itself is never updated)."""
+    return cmac.CMAC(algorithms.AES(key))
+
+
 def freshness_value(seed: int, tick: int) -> int:
     """FV(t_k) = first 8 bytes of SHA-256(seed || tick), as a 64-bit unsigned integer."""
     digest = hashlib.sha256(seed.to_bytes(8, 'big') + tick.to_bytes(8, 'big')).digest()
@@ -71,9 +77,10 @@ class SecOcLayout:
         return self.authentic_bytes + (self.freshness_bits + self.mac_bits) // 8
 
 
-def _mac(key: bytes, layout: SecOcLayout, authentic: bytes, fv: int) -> bytes:
-    message = layout.data_id.to_bytes(2, 'big') + authentic + fv.to_bytes(8, 'big')
-    return aes_cmac(key, message)[:layout.mac_bits // 8]
+def _mac(keyed: cmac.CMAC, layout: SecOcLayout, authentic: bytes, fv: int) -> bytes:
+    mac = keyed.copy()
+    mac.update(layout.data_id.to_bytes(2, 'big') + authentic + fv.to_bytes(8, 'big'))
+    return mac.finalize()[:layout.mac_bits // 8]
 
 
 class SecOcSender:
@@ -82,6 +89,7 @@ class SecOcSender:
     def __init__(self, seed: int, key: bytes = DEFAULT_TEST_KEY) -> None:
         self._seed = seed
         self._key = _check_key(key)
+        self._cmac = keyed_cmac(self._key)
 
     def protect(self, layout: SecOcLayout, authentic: bytes, tick: int) -> bytes:
         """The secured PDU: authentic bytes, truncated FV of ``tick``, truncated MAC."""
@@ -91,7 +99,7 @@ class SecOcSender:
         fv = freshness_value(self._seed, tick)
         fv_bytes = layout.freshness_bits // 8
         truncated = (fv & ((1 << layout.freshness_bits) - 1)).to_bytes(fv_bytes, 'big')
-        return bytes(authentic) + truncated + _mac(self._key, layout, bytes(authentic), fv)
+        return bytes(authentic) + truncated + _mac(self._cmac, layout, bytes(authentic), fv)
 
 
 class SecOcVerdict(enum.Enum):
@@ -135,8 +143,10 @@ class SecOcVerifier:
             raise ValueError(f'SecOC window_ticks={window_ticks}: must be >= 0')
         self._seed = seed
         self._key = _check_key(key)
+        self._cmac = keyed_cmac(self._key)
         self.window_ticks = window_ticks
         self._last_tick: dict[int, int] = {}
+        self._fv: dict[int, int] = {}  # FV per tick of the recent windows (a pure function)
         self._counts = {verdict: 0 for verdict in SecOcVerdict}
 
     @property
@@ -160,6 +170,14 @@ class SecOcVerifier:
             self._last_tick[layout.data_id] = result.tick
         return result
 
+    def _freshness(self, tick: int) -> int:
+        fv = self._fv.get(tick)
+        if fv is None:
+            if len(self._fv) > 4 * (self.window_ticks + 2):
+                self._fv.clear()  # only the last few ticks are ever asked again
+            fv = self._fv[tick] = freshness_value(self._seed, tick)
+        return fv
+
     def _check(self, layout: SecOcLayout, pdu: bytes, tick: int) -> SecOcResult:
         if len(pdu) != layout.pdu_bytes:
             return SecOcResult(SecOcVerdict.MALFORMED, pdu[:layout.authentic_bytes])
@@ -173,11 +191,11 @@ class SecOcVerifier:
         replay_tick = None
         # Newest first: with an 8-bit FV two ticks of the window may share the truncated value.
         for candidate in range(tick, max(-1, tick - self.window_ticks - 1), -1):
-            fv = freshness_value(self._seed, candidate)
+            fv = self._freshness(candidate)
             if fv & mask != received_fv:
                 continue
             matched = True
-            if hmac.compare_digest(_mac(self._key, layout, authentic, fv), received_mac):
+            if hmac.compare_digest(_mac(self._cmac, layout, authentic, fv), received_mac):
                 if candidate > last:
                     return SecOcResult(SecOcVerdict.AUTHENTIC, authentic, candidate)
                 replay_tick = candidate if replay_tick is None else replay_tick

@@ -1,0 +1,79 @@
+"""One frame as the per-frame (streaming) rules see it, and scalar signal decoding.
+
+The per-frame rule paths (``*_stream.py``) keep per-id state between frames instead of
+re-running the vectorised rules over a context window; a ``FrameView`` carries what they
+read of a frame: its row in the batch, id key, monotone-envelope time [ns] (as
+``Features.time_ns``), DLC, payload and the signals it carries, decoded once, plus the
+previous frame of the same id (``prev``, as ``Features.prev``). The arithmetic repeats the
+vectorised path's operation for operation, so the values are the same floats
+(tests/test_ids_stream_equality.py, test_frame_stream.py).
+"""
+
+from __future__ import annotations
+
+from simdat_ids.detection.signals import SignalSpec
+
+
+class ScalarSignal:
+    """Decodes one signal, named as the profile names it, from a payload word (the
+    vectorised ``signals.decode_raw``)."""
+
+    __slots__ = ('name', 'spec', 'needed', 'big_endian', 'shift', 'mask', 'sign', 'scale',
+                 'offset', 'si_factor')
+
+    def __init__(self, name: str, spec: SignalSpec) -> None:
+        self.name = name
+        self.spec = spec
+        self.needed = spec.bytes_needed
+        self.big_endian = spec.big_endian
+        if spec.big_endian:
+            msb = (spec.start_bit // 8) * 8 + (7 - spec.start_bit % 8)
+            self.shift = 64 - msb - spec.length
+        else:
+            self.shift = spec.start_bit
+        self.mask = (1 << spec.length) - 1
+        self.sign = (1 << (spec.length - 1)) if spec.signed else 0
+        self.scale = spec.scale
+        self.offset = spec.offset
+        self.si_factor = spec.si_factor
+
+    def raw(self, word_le: int, word_be: int) -> int:
+        """The raw integer from the payload read little endian / big endian (8 bytes)."""
+        raw = ((word_be if self.big_endian else word_le) >> self.shift) & self.mask
+        if self.sign and raw >= self.sign:
+            raw -= self.sign << 1
+        return raw
+
+
+class FrameView:
+    """A frame of the stream: row in its batch, id key, envelope time [ns], DLC, payload
+    (8 bytes, zero beyond the DLC) and the words it reads as; ``raw``/``phys`` the signals it
+    carries (DLC long enough) by name; ``prev`` the previous frame of the same id."""
+
+    __slots__ = ('row', 'key', 't', 'dlc', 'data', 'word_le', 'word_be', 'raw', 'phys', 'prev')
+
+    def __init__(self, row: int, key: int, t: int, dlc: int, data: bytes,
+                 prev: FrameView | None) -> None:
+        self.row = row
+        self.key = key
+        self.t = t
+        self.dlc = dlc
+        self.data = data
+        self.word_le = int.from_bytes(data, 'little')
+        self.word_be = int.from_bytes(data, 'big')
+        self.raw: dict[str, int] = {}
+        self.phys: dict[str, float] = {}
+        self.prev = prev
+
+    def decode(self, signals: list[ScalarSignal]) -> None:
+        """Decode the signals of this frame's id that its DLC carries."""
+        for sig in signals:
+            if self.dlc >= sig.needed:
+                raw = sig.raw(self.word_le, self.word_be)
+                self.raw[sig.name] = raw
+                self.phys[sig.name] = raw * sig.scale + sig.offset
+
+    def raw_of(self, sig: ScalarSignal) -> int:
+        """The raw value of ``sig`` in this payload, carried or not (zero-padded bytes)."""
+        got = self.raw.get(sig.name)
+        return sig.raw(self.word_le, self.word_be) if got is None else got

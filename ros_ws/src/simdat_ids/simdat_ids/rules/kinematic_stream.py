@@ -1,0 +1,237 @@
+"""Kinematic rules frame by frame (the streaming path of ``kinematic.check_stateful``).
+
+The engine coupling's inputs (``gear_tracker.engine_events``: the latest fresh values of the
+coupling signals at each frame carrying one, the wheel acceleration over the skew window,
+the decoupled states) are kept up to date frame by frame; the events of a batch then go
+through ``gear_tracker.track`` itself, so the gear-state semantics stay in one place. The
+consistency groups and rate limits are judged on the latest values and the previous frame of
+the same id, as ``wheel_consistency.group_residuals`` and ``kinematic.rate_residuals`` do.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from simdat_ids.detection.alerts import RULE_KINEMATIC, SEVERITY_HIGH, SEVERITY_MEDIUM
+from simdat_ids.detection.profile import DecoupledState, Profile
+from simdat_ids.rules import gear_tracker
+from simdat_ids.rules.frame_view import FrameView, ScalarSignal
+from simdat_ids.rules.gear_tracker import EngineEvents, TrackerState
+from simdat_ids.rules.kinematic import KinematicModel
+from simdat_ids.rules.periodicity_stream import AlertRow
+
+# The engine coupling's wheel acceleration looks back max(2 x sample_skew_s, this) [s]
+# (gear_tracker.engine_events).
+MIN_ACCEL_WINDOW_S = 0.02
+
+
+class Latest:
+    """The latest value of every signal (physical units) and its frame's envelope time [ns]."""
+
+    def __init__(self) -> None:
+        self.values: dict[str, tuple[int, float]] = {}
+
+    def update(self, f: FrameView) -> None:
+        """Note the signals frame ``f`` carries."""
+        t = f.t
+        for name, value in f.phys.items():
+            self.values[name] = (t, value)
+
+
+class KinematicStream:
+    """Engine coupling, consistency groups and rate limits per frame; the gear tracker's state
+    is carried in ``tracker``."""
+
+    def __init__(self, model: KinematicModel, profile: Profile,
+                 signals: dict[str, ScalarSignal], latest: Latest) -> None:
+        self._latest = latest.values
+        self._si = {name: sig.si_factor for name, sig in signals.items()}
+        self.tracker = TrackerState()
+        eng = profile.engine
+        self._eng = eng if eng is not None and model.engine_tol_radps is not None else None
+        self._tol = model.engine_tol_radps
+        self._events: list[tuple[int, int, int, float, float, float, bool, int, int]] = []
+        self._rate_alerts: list[AlertRow] = []
+        if self._eng is not None:
+            eng = self._eng
+            side = [eng.engine_speed, *(s for s in (eng.gear, eng.target_gear) if s)]
+            self._engine_side = frozenset(side)
+            self._wheel_side = frozenset(eng.wheel_speeds)
+            self._gears = sorted(eng.gear_ratios)
+            self._accel_on = eng.sample_skew_s > 0.0
+            self._back_ns = int(round(max(2 * eng.sample_skew_s, MIN_ACCEL_WINDOW_S) * 1e9))
+            self._wheel0 = eng.wheel_speeds[0]
+            self._w_hist: deque[tuple[int, float]] = deque()  # wheel-0 frames (t, SI value)
+            self._w_accel: tuple[int, float] | None = None  # (t, |d v / dt|) at the last one
+            self._rate_on = math.isfinite(eng.max_accel_radps2)
+            spec = profile.signals[eng.engine_speed]
+            self._eng_lsb = abs(spec.scale) * spec.si_factor
+        self._groups = [(g, model.group_tol[g.name], f'{g.name} disagree [SI]')
+                        for g in profile.consistency_groups if g.name in model.group_tol]
+        self._group_signals = frozenset(s for g, _, _ in self._groups for s in g.signals)
+        self._rates = [(name, rtol, f'{name} rate beyond limit [SI/s]')
+                       for name, rtol in sorted(model.rate_tol.items())
+                       if name in profile.signals]
+
+    def frame(self, f: FrameView, out: list[AlertRow]) -> None:
+        """Judge frame ``f`` (its signals already in ``latest``); the engine events are
+        collected and tracked at ``end_batch``."""
+        phys = f.phys
+        if not phys:
+            return
+        if self._eng is not None:
+            self._engine_frame(f)
+        if self._group_signals and not self._group_signals.isdisjoint(phys):
+            self._consistency(f, out)
+        for name, rtol, detail in self._rates:
+            self._rate(f, name, rtol, detail, out)
+
+    def _age_ok(self, name: str, t: int, max_age_s: float) -> tuple[bool, float]:
+        got = self._latest.get(name)
+        if got is None:
+            return False, 0.0
+        return (t - got[0]) * 1e-9 <= max_age_s, got[1]
+
+    def _engine_frame(self, f: FrameView) -> None:
+        eng = self._eng
+        assert eng is not None
+        phys = f.phys
+        if self._accel_on and self._wheel0 in phys:
+            self._wheel_accel(f.t, phys[self._wheel0] * self._si[self._wheel0])
+        engine = not self._engine_side.isdisjoint(phys)
+        if not engine and self._wheel_side.isdisjoint(phys):
+            return
+        t, age = f.t, eng.max_age_s
+        fresh, omega = self._age_ok(eng.engine_speed, t, age)
+        omega *= self._si[eng.engine_speed]
+        total = 0.0
+        for k, name in enumerate(eng.wheel_speeds):
+            ok, v = self._age_ok(name, t, age)
+            fresh &= ok
+            v *= self._si[name]
+            total = v if k == 0 else total + v
+        speed = total / len(eng.wheel_speeds)
+        accel = 0.0
+        if self._w_accel is not None and (t - self._w_accel[0]) * 1e-9 <= age:
+            accel = self._w_accel[1]
+        accel = accel / eng.tyre_radius_m
+        decoupled = (self._decoupled(eng.clutch, t, age)
+                     or self._decoupled(eng.neutral, t, age))
+        coupled = fresh and speed >= eng.min_speed_mps and not decoupled
+        self._events.append((f.row, t, gear_tracker.SIDE_ENGINE if engine
+                             else gear_tracker.SIDE_WHEEL, omega, speed, accel, coupled,
+                             self._gear(eng.gear, t, age), self._gear(eng.target_gear, t, age)))
+        if self._rate_on and eng.engine_speed in phys:
+            self._engine_rate(f)
+
+    def _wheel_accel(self, t: int, v: float) -> None:
+        hist = self._w_hist
+        edge = t - self._back_ns
+        while len(hist) > 1 and hist[1][0] <= edge:
+            hist.popleft()
+        # The latest wheel frame at or before the window edge, else the first one.
+        t0, v0 = hist[0] if hist else (t, v)
+        dt = (t - t0) * 1e-9
+        self._w_accel = (t, abs(v - v0) / dt if dt > 0 else 0.0)
+        hist.append((t, v))
+
+    def _gear(self, name: str | None, t: int, age: float) -> int:
+        if name is None:
+            return -1
+        ok, v = self._age_ok(name, t, age)
+        if not ok:
+            return -1
+        g = round(v)
+        return self._gears.index(g) if g in self._gears else -1
+
+    def _decoupled(self, state: DecoupledState | None, t: int, age: float) -> bool:
+        if state is None:
+            return False
+        ok, v = self._age_ok(state.signal, t, max(age, state.max_age_s))
+        return ok and v in state.values
+
+    def _engine_rate(self, f: FrameView) -> None:
+        eng = self._eng
+        assert eng is not None
+        prev = f.prev
+        if prev is None or eng.engine_speed not in prev.phys:
+            return
+        si = self._si[eng.engine_speed]
+        dt = (f.t - prev.t) * 1e-9
+        dv = abs(f.phys[eng.engine_speed] * si - prev.phys[eng.engine_speed] * si)
+        rate = max(dv - 2 * self._eng_lsb, 0.0) / dt if dt > 0 else 0.0
+        if rate > eng.max_accel_radps2:
+            self._rate_alerts.append((f.row, RULE_KINEMATIC,
+                                      'engine speed rate beyond torque/inertia limit [rad/s^2]',
+                                      rate, eng.max_accel_radps2, SEVERITY_HIGH))
+
+    def _consistency(self, f: FrameView, out: list[AlertRow]) -> None:
+        t = f.t
+        for group, gtol, detail in self._groups:
+            if f.phys.keys().isdisjoint(group.signals):
+                continue
+            lo = hi = 0.0
+            for k, name in enumerate(group.signals):
+                ok, v = self._age_ok(name, t, group.max_age_s)
+                if not ok:
+                    break
+                v *= self._si[name]
+                if k == 0:
+                    lo = hi = v
+                else:
+                    lo, hi = min(lo, v), max(hi, v)
+            else:
+                spread = hi - lo
+                if spread > gtol:
+                    out.append((f.row, RULE_KINEMATIC, detail, spread, gtol, SEVERITY_HIGH))
+
+    def _rate(self, f: FrameView, name: str, rtol: float, detail: str,
+              out: list[AlertRow]) -> None:
+        value = f.phys.get(name)
+        prev = f.prev
+        if value is None or prev is None:
+            return
+        before = prev.phys.get(name)
+        if before is None:
+            return
+        si = self._si[name]
+        dv = abs(value * si - before * si)
+        dt = (f.t - prev.t) * 1e-9
+        rate = dv / dt if dt > 0 else (math.inf if dv > 0 else 0.0)
+        if rate > rtol:
+            out.append((f.row, RULE_KINEMATIC, detail, rate, rtol, SEVERITY_HIGH))
+
+    def begin_batch(self) -> None:
+        """Start a batch: no events collected yet."""
+        self._events = []
+        self._rate_alerts = []
+
+    def end_batch(self, out: list[AlertRow]) -> None:
+        """Track the batch's engine events (carrying the tracker state) and add the alerts."""
+        out.extend(self._rate_alerts)
+        if self._eng is None or not self._events:
+            return
+        assert self._tol is not None
+        ev = self._events
+        cols = list(zip(*ev, strict=True))
+        events = EngineEvents(
+            np.array(cols[0], np.int64), np.array(cols[1], np.int64), np.array(cols[2]),
+            np.array(cols[3], float), np.array(cols[4], float) / self._eng.tyre_radius_m,
+            np.array(cols[4], float), np.array(cols[5], float), np.array(cols[6], bool),
+            np.array(cols[7], np.int64), np.array(cols[8], np.int64))
+        verdicts, self.tracker = gear_tracker.track(events, self._eng, self._tol,
+                                                    self.tracker, 0)
+        tol = self._tol
+        for row, res, medium in zip(verdicts.rows.tolist(), verdicts.residual.tolist(),
+                                    verdicts.medium.tolist(), strict=True):
+            if medium:
+                out.append((row, RULE_KINEMATIC,
+                            'engine speed fits another gear than reported [rad/s]', res, tol,
+                            SEVERITY_MEDIUM))
+            else:
+                out.append((row, RULE_KINEMATIC,
+                            'engine speed vs wheel speed, no gear state fits [rad/s]', res,
+                            tol, SEVERITY_HIGH))
