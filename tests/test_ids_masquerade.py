@@ -11,14 +11,17 @@ Two profiles:
   loop (the alerts the lockstep IDS client recorded);
 - the same car without any gear signal (as on the RAV4, whose GEAR_PACKET gives only the
   selector), where the gear hypotheses are tracked from engine and wheel speeds alone, with
-  gears moving by at most two steps. Its model is fitted here on a benign training drive
-  (train/benign_highway.yaml, seed 1); a TRANSMISSION frame carries no signal this profile
-  reads, so its positives are the spoofed ENGINE_DATA frames.
+  gears moving by at most two steps, and a downshift needs a cause (rules/shift_cause.py):
+  the throttle (ENGINE_DATA.ThrottlePosition, which the DSG's ECU sends) rose, or the engine
+  is low in its gear. Its model, the shift cause's thresholds included, is fitted here on a
+  benign training drive (train/benign_highway.yaml, seed 1); a TRANSMISSION frame carries no
+  signal this profile reads, so its positives are the spoofed ENGINE_DATA frames.
 
-Measured limit: without a gear signal the first shift_time_s (0.3 s) of a ramp looks like a
-downshift's inertia phase, so a ramp is flagged from shift_time_s after it leaves the gear's
-line (TPR 0.94 for a 0.5 s ramp, 0.86 for a 1 s ramp over a 2 s attack); the 95 %-within-
-0.1 s target holds for constant values without a gear signal and for every case with one.
+Without the shift cause, the first shift_time_s (0.3 s) of a ramp looks like a downshift's
+inertia phase (TPR 0.94 for a 0.5 s ramp, 0.86 for a 1 s ramp, last session's figures); with
+it, a ramp at a steady throttle is no downshift and is flagged from its first frames.
+The attack starts at 10 s, as in the shipped scenarios (the car has settled: in the first
+seconds of the drive the follow controller is still opening the throttle).
 """
 
 from __future__ import annotations
@@ -34,13 +37,13 @@ from simdat_ids.detection.alerts import RULE_KINEMATIC
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.ids_client import IdsClient
 from simdat_ids.detection.model import Model, calibrate
-from simdat_ids.detection.profile import Profile
+from simdat_ids.detection.profile import Profile, ShiftCause
 from simdat_ids.evaluation.sim_run import SimRun
 from simdat_vehicle.scenario.config import ScenarioConfig, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config/scenarios'
-ONSET_TICK, DURATION_TICKS, TICKS = 100, 100, 250
+ONSET_TICK, DURATION_TICKS, TICKS = 500, 100, 650
 ENGINE_DATA = 0x100
 # (scenario file, attack parameters): 6500 rpm fits no gear at 90 km/h; 5700 rpm is third
 # gear's line at 90 km/h (four steps below the seventh the car is in).
@@ -80,10 +83,19 @@ def benign() -> SimRun:
     return simulate(base.replace(attacks=()), ticks=TICKS)
 
 
+# A pedal rise up to 1.5 s before the engine leaves its gear's line may be the shift's cause:
+# the DSG's governor lets a better gear win for shift_dwell_s = 1.0 s, then the torque phase
+# (40 % of shift_duration_s = 0.3 s) passes before the engine speed moves (vehicle.yaml,
+# powertrain/transmission.py), rounded up. The coasting limit's prior is 0: it is fitted.
+SHIFT_CAUSE = ShiftCause(pedal='ThrottlePosition', window_s=1.5, coast_max_radps=0.0)
+NO_CAUSE = 'no pedal rise'
+
+
 def _no_gear_profile() -> Profile:
     profile = IdsClient(None).profile
     assert profile.engine is not None
-    engine = replace(profile.engine, gear=None, target_gear=None, max_gear_step=2)
+    engine = replace(profile.engine, gear=None, target_gear=None, max_gear_step=2,
+                     shift_cause=SHIFT_CAUSE)
     return replace(profile, engine=engine)
 
 
@@ -133,14 +145,21 @@ def test_masquerade_caught_without_gear_signal(
                             if a.rule == RULE_KINEMATIC}), np.int64)
     positives = (run.sender == 'attacker') & (run.frames.arbitration_id == ENGINE_DATA)
     tpr, latency, fpr = _scores(run, rows, positives)
-    print(f'{case} (no gear signal): TPR {tpr:.3f} latency {latency:.3f} s FPR {fpr:.5f}')
+    print(f'{case} (no gear signal, shift cause): TPR {tpr:.3f} latency {latency:.3f} s '
+          f'FPR {fpr:.5f}')
     assert fpr <= 2e-3
-    if case.startswith('constant'):
-        assert tpr >= 0.95 and latency <= 0.1
-    else:  # a ramp passes for a downshift during one shift time, not longer
-        window_s = DURATION_TICKS * run.tick_period_ns * 1e-9
-        slack_s = profile.engine.shift_time_s + 0.05
-        assert latency <= slack_s and tpr >= 1.0 - slack_s / window_s
+    assert tpr >= 0.95 and latency <= 0.1
+
+
+def test_shift_cause_fitted_on_the_training_drive(no_gear: tuple[Profile, Model, SimRun]
+                                                  ) -> None:
+    """The training drive's one downshift episode (7 -> 2 under the lead's braking) is what
+    the fit sees; the fitted thresholds explain every one of its frames."""
+    _, model, _ = no_gear
+    cause = model.kinematic.shift_cause
+    assert cause is not None
+    print(f'shift cause fitted on benign_highway seed 1: {cause}')
+    assert cause.downshift_frames > 0 and cause.min_pedal_rise > 0.0
 
 
 def test_no_gear_profile_on_a_benign_drive(no_gear: tuple[Profile, Model, SimRun]) -> None:
@@ -151,9 +170,12 @@ def test_no_gear_profile_on_a_benign_drive(no_gear: tuple[Profile, Model, SimRun
     profile, model, drive = no_gear
     kin = [a for a in Detector(profile, model).detect(drive.frames) if a.rule == RULE_KINEMATIC]
     first_s = min(a.time_ns for a in kin) * 1e-9 if kin else float('inf')
+    uncaused = [a for a in kin if NO_CAUSE in a.detail]
     print(f'no-gear profile on benign_highway seed 2: {len(kin)} kinematic alerts over '
-          f'{len(drive.frames)} frames, the first at {first_s:.2f} s')
+          f'{len(drive.frames)} frames, the first at {first_s:.2f} s; shift-cause alerts: '
+          f'{len(uncaused)}')
     assert first_s >= 25.0
+    assert uncaused == []  # the shift cause's own false positives on the benign drive
 
 
 def test_benign_drive_raises_no_kinematic_alert(benign: SimRun) -> None:

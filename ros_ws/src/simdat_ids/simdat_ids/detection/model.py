@@ -21,6 +21,7 @@ from simdat_ids.errors import ModelFileError
 from simdat_ids.rules import burst, clock_offset, kinematic, periodicity, range_rule
 from simdat_ids.rules.features import Features
 from simdat_ids.rules.secoc_rule import SecOcModel
+from simdat_ids.rules.shift_cause import ShiftCauseModel
 from simdat_vehicle.outputs import write_bytes_atomic
 
 FORMAT = 'simdat-ids-model/1'
@@ -50,17 +51,20 @@ class Model:
 
     def to_json_bytes(self) -> bytes:
         """The model as canonical JSON bytes (sorted keys, so the file is reproducible)."""
+        kin: dict[str, Any] = {
+            'engine_tol_radps': self.kinematic.engine_tol_radps,
+            'group_tol': self.kinematic.group_tol,
+            'rate_tol': self.kinematic.rate_tol,
+        }
+        if self.kinematic.shift_cause is not None:  # only with a shift_cause profile
+            kin['shift_cause'] = vars_of(self.kinematic.shift_cause)
         doc = {
             'format': FORMAT,
             'provenance': vars_of(self.provenance),
             'periodicity': _arrays(self.periodicity),
             'range': _arrays(self.range),
             'burst': _arrays(self.burst),
-            'kinematic': {
-                'engine_tol_radps': self.kinematic.engine_tol_radps,
-                'group_tol': self.kinematic.group_tol,
-                'rate_tol': self.kinematic.rate_tol,
-            },
+            'kinematic': kin,
             'secoc': {'keys': list(self.secoc.keys), 'enforced': list(self.secoc.enforced)},
         }
         if self.clock_offset is not None:
@@ -90,7 +94,9 @@ class Model:
                 range=_unarrays(range_rule.RangeModel, doc['range']),
                 burst=_unarrays(burst.BurstModel, doc['burst']),
                 kinematic=kinematic.KinematicModel(
-                    kin['engine_tol_radps'], dict(kin['group_tol']), dict(kin['rate_tol'])
+                    kin['engine_tol_radps'], dict(kin['group_tol']), dict(kin['rate_tol']),
+                    None if kin.get('shift_cause') is None
+                    else ShiftCauseModel(**kin['shift_cause']),
                 ),
                 secoc=SecOcModel(tuple(int(k) for k in sec.get('keys', ())),
                                  tuple(bool(e) for e in sec.get('enforced', ()))),

@@ -68,6 +68,20 @@ class Converter:
 
 
 @dataclass(frozen=True)
+class ShiftCause:
+    """Without a gear signal, a downshift needs a cause (rules/shift_cause.py): a pedal rise
+    within ``window_s`` [s], or the engine low in its gear (coasting down, below
+    ``coast_max_radps``, the prior that training may raise). ``auto_mode`` (signal, values,
+    max age [s]): the selector modes in which the box shifts by itself (None: always)."""
+
+    pedal: str
+    window_s: float
+    coast_max_radps: float = 0.0
+    pedal_max_age_s: float = 0.1
+    auto_mode: DecoupledState | None = None  # here: the values are the automatic modes
+
+
+@dataclass(frozen=True)
 class IntegrityCheck:
     """Checksum and/or counter of one message (kinds: toyota, honda, autosar_e2e_p1)."""
 
@@ -109,6 +123,7 @@ class EngineCoupling:
     clutch: DecoupledState | None = None
     neutral: DecoupledState | None = None
     converter: Converter | None = None
+    shift_cause: ShiftCause | None = None
 
     @property
     def overall_ratios(self) -> tuple[float, ...]:
@@ -342,6 +357,17 @@ def _engine(doc: ps.Engine, signals: dict[str, SignalSpec], where: str) -> Engin
     for k, w in enumerate(doc.wheel_speeds):
         _require_signal(w, signals, f'{where}.wheel_speeds[{k}]')
     conv = doc.converter
+    cause = None
+    if doc.shift_cause is not None:
+        sc = doc.shift_cause
+        _require_signal(sc.pedal, signals, f'{where}.shift_cause.pedal')
+        mode = None
+        if sc.auto_mode is not None:
+            _require_signal(sc.auto_mode.signal, signals, f'{where}.shift_cause.auto_mode.signal')
+            mode = DecoupledState(sc.auto_mode.signal, tuple(sc.auto_mode.values),
+                                  sc.auto_mode.max_age_s)
+        cause = ShiftCause(sc.pedal, sc.window_s, sc.coast_downshift_max_rpm * RPM,
+                           sc.pedal_max_age_s, mode)
     return EngineCoupling(
         engine_speed=doc.engine_speed,
         gear=doc.gear,
@@ -368,6 +394,7 @@ def _engine(doc: ps.Engine, signals: dict[str, SignalSpec], where: str) -> Engin
         neutral=_decoupled(doc.neutral, signals, f'{where}.neutral'),
         converter=None if conv is None else Converter(
             conv.lockup_min_speed_mps, conv.min_speed_ratio, conv.stall_speed_rpm * RPM),
+        shift_cause=cause,
     )
 
 

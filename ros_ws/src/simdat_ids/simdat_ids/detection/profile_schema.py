@@ -101,6 +101,38 @@ class Converter(ConfigModel):
     """Highest engine speed with the turbine held (full throttle stall) [rpm]."""
 
 
+class AutoMode(ConfigModel):
+    """A selector signal and its values in which the gearbox shifts by itself (D); in
+    others (S / manual, where the driver may downshift at will) no shift cause is needed."""
+
+    signal: str = Field(min_length=1)
+    values: Items[float] = Field(min_length=1)
+    max_age_s: float = Field(2.0, gt=0.0)
+    """How long a value of this signal stays valid [s] (selector messages are often slow)."""
+
+
+class ShiftCause(ConfigModel):
+    """Without a gear signal: what a downshift needs first (rules/shift_cause.py).
+
+    An automatic or DCT in its automatic mode moves down a gear only for a cause: the pedal
+    (or torque demand) rose (kick-down, part-throttle downshift), or the engine speed in the
+    present gear fell low (coasting down to its lugging limit). The engine leaving its
+    gear's line upwards with neither is no shift, so no transit between lines is allowed.
+    """
+
+    pedal: str = Field(min_length=1)
+    """Accelerator pedal or torque-demand signal (MESSAGE.SIGNAL)."""
+    window_s: float = Field(gt=0.0, le=10.0)
+    """How long before the engine leaves a gear's line its pedal rise may have come [s]."""
+    coast_downshift_max_rpm: float = Field(0.0, ge=0.0)
+    """Prior: a downshift without a pedal rise starts with the engine below this in the
+    present gear [rpm]; training raises it to the highest such start seen (x 1.05)."""
+    pedal_max_age_s: float = Field(0.1, gt=0.0)
+    """A pedal value older than this is stale: no check then [s]."""
+    auto_mode: AutoMode | None = None
+    """Without it the box is taken to shift by itself all the time."""
+
+
 class Engine(ConfigModel):
     """Engine-to-wheel coupling (paper eq. 4) tracked as a gear state over time."""
 
@@ -134,6 +166,7 @@ class Engine(ConfigModel):
     clutch: DecoupledState | None = None
     neutral: DecoupledState | None = None
     converter: Converter | None = None
+    shift_cause: ShiftCause | None = None
 
     @model_validator(mode='after')
     def _complete(self) -> Engine:

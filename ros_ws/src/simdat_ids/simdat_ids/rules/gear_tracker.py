@@ -20,6 +20,9 @@ gear at 60 km/h, so a spoof that jumps there from fifth "fits". Here the gear is
   reported gears changed (driveline shuffle), and not otherwise.
 - **Rate limit.** Between consecutive engine-speed frames |d omega / dt| is bounded by peak
   torque / inertia, coupled or not.
+- **A downshift needs a cause** (shift_cause.py, profiles with ``shift_cause`` and no gear
+  signal): the engine above its tracked gear's band by more than the steady noise, with no
+  pedal rise and the engine not low in its gear, is no shift: flagged at once.
 - **Decoupled states** (clutch pressed, neutral/park, below ``min_speed_mps``, stale data)
   raise no coupling alert and reset G to "unknown".
 - **Hold.** A violating frame does not move G: the attacker's gear is never adopted, so a
@@ -40,7 +43,9 @@ import numpy as np
 
 from simdat_ids.detection.profile import DecoupledState, EngineCoupling, Profile
 from simdat_ids.detection.signals import decode
+from simdat_ids.rules import shift_cause
 from simdat_ids.rules.features import Features, as_of
+from simdat_ids.rules.shift_cause import CauseInputs, PedalQueues, PedalRise, ShiftCauseModel
 from simdat_ids.rules.signal_values import si_values
 
 SIDE_ENGINE = 1
@@ -60,6 +65,7 @@ class TrackerState:
     gear_changed_ns: int = -(1 << 62)  # when that pair last changed [ns]
     candidate: int = 0  # gears whose line the engine sits on, not yet adopted (bitmask)
     candidate_since_ns: int = 0
+    pedal: PedalQueues = PedalQueues()  # the shift cause's pedal-rise queues
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +82,7 @@ class EngineEvents:
     coupled: np.ndarray  # bool: fresh, moving, not decoupled
     reported: np.ndarray  # gear index of the reported gear, -1 = none / invalid
     target: np.ndarray  # gear index of the target gear, -1 = none / invalid
+    cause: CauseInputs | None = None  # pedal and selector, with a shift_cause profile
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +93,7 @@ class EngineVerdicts:
     residual: np.ndarray
     medium: np.ndarray  # bool: the reported gear is the suspect (another gear fits)
     rate: np.ndarray  # bool: rate-limit violation (residual in rad/s^2)
+    uncaused: np.ndarray | None = None  # bool: left its gear's line upwards with no cause
 
 
 def _gear_index(eng: EngineCoupling, values: np.ndarray) -> np.ndarray:
@@ -158,7 +166,8 @@ def engine_events(feat: Features, profile: Profile, eng: EngineCoupling) -> Engi
                  | _decoupled(feat, profile, eng.neutral, rows, eng.max_age_s))
     coupled = fresh & (speed >= eng.min_speed_mps) & ~decoupled
     return EngineEvents(rows, feat.time_ns[rows], side, omega_eng, speed / eng.tyre_radius_m,
-                        speed, accel, coupled, gear_of(eng.gear), gear_of(target_signal))
+                        speed, accel, coupled, gear_of(eng.gear), gear_of(target_signal),
+                        shift_cause.inputs(feat, profile, eng, rows))
 
 
 def bands(eng: EngineCoupling, omega_wheel: np.ndarray, speed_mps: np.ndarray, tol: float,
@@ -197,8 +206,14 @@ def _spread(mask: int, step: int, full: int) -> int:
 
 
 def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerState,
-          first: int = 0) -> tuple[EngineVerdicts, TrackerState]:
-    """Run the filter over events[first:]; return the violations and the end state."""
+          first: int = 0, cause: ShiftCauseModel | None = None,
+          collect: list[tuple[float, float]] | None = None
+          ) -> tuple[EngineVerdicts, TrackerState]:
+    """Run the filter over events[first:]; return the violations and the end state.
+
+    ``cause``: the fitted shift cause (None: no check). ``collect``: training mode, the
+    check is off and every frame above its gear's band by more than ``cause.noise_radps``
+    is appended as (lowest line of the tracked gears [rad/s], pedal rise)."""
     n = len(eng.gear_ratios)
     full = (1 << n) - 1
     idx = np.arange(first, events.rows.shape[0])
@@ -226,8 +241,23 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
     out_rows: list[int] = []
     out_res: list[float] = []
     out_medium: list[bool] = []
+    out_uncaused: list[bool] = []
+    cin = events.cause if cause is not None else None
+    pedal = PedalRise(eng.shift_cause.window_s if eng.shift_cause is not None else 1.0,
+                      state.pedal)
+    if cin is not None and cause is not None:
+        p_ns_l = cin.pedal_ns[idx].tolist()
+        p_v_l = cin.pedal[idx].tolist()
+        active_l = cin.active[idx].tolist()
+        coast_l = shift_cause.coast_bits(eng, events.omega_wheel[idx], cause.coast_max_radps)
+        lines_l = ((events.omega_wheel[idx, None] * np.array(eng.overall_ratios)[None, :]
+                    ).tolist() if collect is not None else [])
+        extra = max(cause.noise_radps - tol, 0.0)
+        min_rise = cause.min_pedal_rise
     for k in range(idx.shape[0]):
         t = t_l[k]
+        if cin is not None and p_ns_l[k] <= t:
+            pedal.push(p_ns_l[k], p_v_l[k])
         key = rep_l[k] * 64 + tgt_l[k] if has_gear else -1
         if key != gear_key:
             gear_key, changed = key, t
@@ -242,6 +272,18 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
             allowed = full
         near = full if gears == UNKNOWN else _spread(gears, step, full)
         ok_bits = fits & allowed & near
+        uncaused = False
+        if cin is not None and gears != UNKNOWN and active_l[k]:
+            low = (gears & -gears).bit_length() - 1  # lowest tracked gear: highest line
+            if w_l[k] > hi_l[k][low] + extra and not gears & coast_l[k]:
+                rise = pedal.at(t)
+                if collect is not None:
+                    collect.append((min(lines_l[k][g] for g in range(n) if gears >> g & 1),
+                                    rise))
+                else:
+                    uncaused = rise < min_rise
+        if uncaused:
+            ok_bits = 0
         if ok_bits:
             stay = ok_bits if has_gear or gears == UNKNOWN else ok_bits & gears
             if stay:
@@ -259,7 +301,7 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
             if t - cand_since >= dwell_ns:
                 gears, transit, suspect, cand = cand, -1, 0, 0
             continue
-        limit = shift_ns
+        limit = -1 if uncaused else shift_ns
         if has_gear and tgt_l[k] >= 0 and rep_l[k] >= 0:
             # A target-gear signal announces shifts: between lines only while one runs or
             # settles (driveline shuffle) after the reported gears changed.
@@ -284,9 +326,12 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
         out_rows.append(int(events.rows[first + k]))
         out_res.append(dist)
         out_medium.append(bool(has_gear and fits & near))
+        out_uncaused.append(uncaused)
     verdicts = EngineVerdicts(np.array(out_rows, np.int64), np.array(out_res, float),
-                              np.array(out_medium, bool), np.zeros(len(out_rows), bool))
-    return verdicts, TrackerState(gears, transit, suspect, gear_key, changed, cand, cand_since)
+                              np.array(out_medium, bool), np.zeros(len(out_rows), bool),
+                              np.array(out_uncaused, bool))
+    return verdicts, TrackerState(gears, transit, suspect, gear_key, changed, cand, cand_since,
+                                  pedal.state())
 
 
 def rate_violations(feat: Features, profile: Profile, eng: EngineCoupling

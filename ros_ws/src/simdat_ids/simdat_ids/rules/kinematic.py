@@ -5,7 +5,8 @@
   time (gear_tracker.py: hypotheses propagated frame to frame, shift time, gear steps, rate
   limit, idle..redline bands, converter slip, clutch/neutral). eps is fitted on the training
   frames away from shifts; when the reported gear fails but another gear fits, the gear
-  signal is the suspect (MEDIUM).
+  signal is the suspect (MEDIUM). Without a gear signal a downshift needs a cause, pedal
+  rise or a low engine speed (shift_cause.py), fitted on the same training frames.
 - Consistency groups (wheel_consistency.py): signals measuring the same speed must agree.
 - Rate limits: |d signal / dt| between consecutive frames within the actuation limits (e.g.
   brake line pressure gradient [Pa/s]).
@@ -13,6 +14,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,9 +27,10 @@ from simdat_ids.detection.alerts import (
     AlertColumns,
 )
 from simdat_ids.detection.profile import Profile
-from simdat_ids.rules import gear_tracker, wheel_consistency
+from simdat_ids.rules import gear_tracker, shift_cause, wheel_consistency
 from simdat_ids.rules.features import Features, tolerance
 from simdat_ids.rules.gear_tracker import TrackerState
+from simdat_ids.rules.shift_cause import ShiftCauseModel
 from simdat_ids.rules.signal_values import lsb_si as _lsb
 from simdat_ids.rules.signal_values import si_values as _si
 
@@ -39,6 +42,7 @@ class KinematicModel:
     engine_tol_radps: float | None  # None = engine rule disabled or never calibrated
     group_tol: dict[str, float]  # consistency group name -> spread tolerance [SI]
     rate_tol: dict[str, float]  # signal name -> |rate| tolerance [SI / s]
+    shift_cause: ShiftCauseModel | None = None  # profiles with shift_cause, no gear signal
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,6 +71,7 @@ def calibrate(feat: Features, profile: Profile) -> KinematicModel:
     """Fit the kinematic tolerances on benign training frames."""
     q, s = profile.quantile, profile.tolerance_scale
     engine_tol = None
+    cause = None
     eng = profile.engine
     if eng is not None:
         events = gear_tracker.engine_events(feat, profile, eng)
@@ -78,6 +83,8 @@ def calibrate(feat: Features, profile: Profile) -> KinematicModel:
                      * max(_lsb(profile, w) for w in eng.wheel_speeds) / eng.tyre_radius_m)
             floor = max(quant, eng.min_tolerance_radps)
             engine_tol = tolerance(steady, q, s, floor)
+            if events.cause is not None:
+                cause = _fit_cause(events, profile, steady, engine_tol)
     groups = wheel_consistency.calibrate(feat, profile)
     rates = {}
     for limit in profile.rate_limits:
@@ -87,7 +94,21 @@ def calibrate(feat: Features, profile: Profile) -> KinematicModel:
         res = rate_residuals(feat, profile, limit.signal)
         if res.rows.shape[0]:
             rates[limit.signal] = tolerance(res.values, q, s, _lsb(profile, limit.signal))
-    return KinematicModel(engine_tol, groups, rates)
+    return KinematicModel(engine_tol, groups, rates, cause)
+
+
+def _fit_cause(events: gear_tracker.EngineEvents, profile: Profile, steady: np.ndarray,
+               tol: float) -> ShiftCauseModel:
+    """The shift cause's thresholds from the training frames above their gear's band."""
+    eng = profile.engine
+    assert eng is not None
+    noise = shift_cause.noise_radps(steady)
+    frames: list[tuple[float, float]] = []
+    gear_tracker.track(events, eng, tol, TrackerState(), 0,
+                       ShiftCauseModel(-math.inf, -math.inf, noise), frames)
+    lines = np.array([f[0] for f in frames], float)
+    rises = np.array([f[1] for f in frames], float)
+    return shift_cause.fit(profile, eng, lines, rises, steady)
 
 
 def check(feat: Features, model: KinematicModel, profile: Profile) -> AlertColumns:
@@ -105,10 +126,15 @@ def check_stateful(feat: Features, model: KinematicModel, profile: Profile,
         tol = model.engine_tol_radps
         events = gear_tracker.engine_events(feat, profile, eng)
         first = int(np.searchsorted(events.rows, first_row))
-        verdicts, state = gear_tracker.track(events, eng, tol, state, first)
-        high = ~verdicts.medium
+        verdicts, state = gear_tracker.track(events, eng, tol, state, first,
+                                             model.shift_cause)
+        uncaused = (verdicts.uncaused if verdicts.uncaused is not None
+                    else np.zeros(verdicts.rows.shape[0], bool))
+        high = ~verdicts.medium & ~uncaused
         out.add(verdicts.rows[high], verdicts.residual[high], tol, SEVERITY_HIGH,
                 'engine speed vs wheel speed, no gear state fits [rad/s]')
+        out.add(verdicts.rows[uncaused], verdicts.residual[uncaused], tol, SEVERITY_HIGH,
+                'engine speed left its gear upwards with no pedal rise: no downshift [rad/s]')
         out.add(verdicts.rows[~high], verdicts.residual[~high], tol, SEVERITY_MEDIUM,
                 'engine speed fits another gear than reported [rad/s]')
         rows, rate = gear_tracker.rate_violations(feat, profile, eng)
