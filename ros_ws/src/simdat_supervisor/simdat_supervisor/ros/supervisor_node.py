@@ -18,7 +18,7 @@ from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_system_default
@@ -57,6 +57,7 @@ from simdat_supervisor.run.session import (
 )
 from simdat_vehicle.errors import VehicleError
 from simdat_vehicle.ros import node_params
+from simdat_vehicle.ros.lean_executor import make_executor
 from simdat_vehicle.ros.msg_conversion import message_class, to_msg
 from simdat_vehicle.ros.node_params import ParamSpec
 from simdat_vehicle.ros.step_service_node import RUN_END_TOPIC, run_end_qos
@@ -251,9 +252,10 @@ def main(args: list[str] | None = None) -> None:
         print(f'error: {err}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(EXIT_CONFIG)
-    # The barrier loop drives spin_once itself; rclpy's EventsExecutor does not complete
-    # client futures from spin_once here, so the supervisor keeps the single-threaded one.
-    executor = SingleThreadedExecutor()
+    # The barrier loop drives spin_once itself (LeanExecutor: one cached wait set, responses
+    # complete their futures directly; SIMDAT_EXECUTOR=single is rclpy's executor; rclpy's
+    # EventsExecutor does not complete client futures from spin_once, so never that one).
+    executor = make_executor(events=False)
     executor.add_node(node)
     log = node.get_logger()
     code = 0

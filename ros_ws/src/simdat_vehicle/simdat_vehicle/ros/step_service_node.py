@@ -9,7 +9,6 @@ the end of the run on /simdat/run_end; by hand it keeps serving, ready for the n
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -17,7 +16,7 @@ from typing import Any, Callable, Sequence
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -26,6 +25,7 @@ from simdat_msgs.msg import RunEnd
 from simdat_vehicle.errors import VehicleError
 from simdat_vehicle.protocol.step import SequencedClient, StepClient, StepRequest
 from simdat_vehicle.ros import node_params
+from simdat_vehicle.ros.lean_executor import make_executor
 from simdat_vehicle.ros.msg_conversion import (
     frame_from_msg,
     frame_to_msg,
@@ -153,20 +153,6 @@ class StepServiceNode(Node):
             self.get_logger().error(f'tick {request.tick} refused: {response.error}')
         response.seed = self._client.seed if self._client.seed is not None else request.seed
         return response
-
-
-EXECUTOR_ENV = 'SIMDAT_EXECUTOR'
-
-
-def make_executor() -> Executor:
-    """SingleThreadedExecutor, or rclpy's EventsExecutor with SIMDAT_EXECUTOR=events."""
-    choice = os.environ.get(EXECUTOR_ENV, 'single')
-    if choice == 'events':
-        from rclpy.experimental.events_executor import EventsExecutor
-        return EventsExecutor()
-    if choice != 'single':
-        raise ValueError(f'{EXECUTOR_ENV}={choice!r}: expected single or events')
-    return SingleThreadedExecutor()
 
 
 def run_client_node(name: str, service_type: Any, state_msg_type: Any,
