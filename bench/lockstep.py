@@ -3,7 +3,10 @@ per-phase tick cost and the CPU time of every process, for the graph in separate
 (idle, under stress-ng) and for the same step functions in-process.
 
     . tools/env.sh && python bench/lockstep.py [--duration 10] [--scenario FILE] [--json]
-        [--configs inprocess,lockstep,stress] [--repeat N] [--tree DIR ...]
+        [--configs inprocess,lockstep,stock,stress] [--repeat N] [--tree DIR ...]
+
+'stock' is the same lockstep graph with rclpy's SingleThreadedExecutor in every node
+(SIMDAT_EXECUTOR=single) instead of simdat_vehicle/ros/lean_executor.py's LeanExecutor.
 
 ``--tree DIR`` also runs this script against another built checkout (its tools/env.sh, its
 packages, its tests/scenarios/<same file name>) in a subprocess first, so an old tree and this
@@ -50,10 +53,16 @@ from simdat_vehicle.scenario.config import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / 'tests' / 'scenarios' / 'short_kinematic.yaml'
-CONFIGURATIONS = ('inprocess', 'lockstep', 'stress', 'events')
+CONFIGURATIONS = ('inprocess', 'lockstep', 'stress', 'stock', 'events')
 LABELS = {'inprocess': 'inprocess (no DDS)', 'lockstep': 'lockstep, idle',
           'stress': 'lockstep, stress-ng --cpu 2',
+          'stock': 'lockstep, rclpy executor',
           'events': 'lockstep, EventsExecutor clients'}
+# What each lockstep configuration sets in the nodes' environment (lean_executor.py).
+EXECUTOR_ENV = {'stock': {'SIMDAT_EXECUTOR': 'single'},
+                'events': {'SIMDAT_EXECUTOR': 'events'}}
+OLD_TREE_CONFIGURATIONS = ('inprocess', 'lockstep', 'stress', 'events')
+"""What a tree older than the lean executor knows; other configurations are not asked of it."""
 _CLK_TCK = os.sysconf('SC_CLK_TCK')
 
 
@@ -177,8 +186,10 @@ def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, 
     """Measure one scenario in each configuration and return the figures as a dict.
 
     ``configurations``: any of 'inprocess', 'lockstep' (idle), 'stress' (lockstep under
-    ``stress-ng --cpu 2``, skipped if stress-ng is missing), 'events' (lockstep with rclpy's
-    EventsExecutor in the clients; it has been seen to stall, so it aborts after 15 s).
+    ``stress-ng --cpu 2``, skipped if stress-ng is missing), 'stock' (lockstep with rclpy's
+    SingleThreadedExecutor in every node instead of LeanExecutor: SIMDAT_EXECUTOR=single),
+    'events' (lockstep with rclpy's EventsExecutor in the clients; it has been seen to
+    stall, so it aborts after 15 s).
     ``clients``: the active clients (default: what the scenario needs, as `simdat run`).
     ``repeat``: runs per configuration; the run of median wall time is reported.
     ``domain_id``: ROS_DOMAIN_ID of the first lockstep graph (the others count up from it).
@@ -213,7 +224,7 @@ def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, 
                 stress = _stress() if configuration == 'stress' else None
                 if configuration == 'stress' and stress is None:
                     break
-                env = {'SIMDAT_EXECUTOR': 'events'} if configuration == 'events' else {}
+                env = EXECUTOR_ENV.get(configuration, {})
                 try:
                     summary = lockstep(config, next_domain, env)
                 finally:
@@ -250,8 +261,9 @@ def _from_tree(tree: Path, args: argparse.Namespace, domain_id: int) -> dict[str
     """This script run against another checkout's environment and packages."""
     scenario = tree / args.scenario.resolve().relative_to(ROOT) \
         if args.scenario.resolve().is_relative_to(ROOT) else args.scenario
+    configs = ','.join(c for c in args.configs.split(',') if c in OLD_TREE_CONFIGURATIONS)
     command = (f'. {tree}/tools/env.sh && python {Path(__file__).resolve()} --json '
-               f'--scenario {scenario} --duration {args.duration} --configs {args.configs} '
+               f'--scenario {scenario} --duration {args.duration} --configs {configs} '
                f'--repeat {args.repeat} --domain-id {domain_id}')
     done = subprocess.run(['bash', '-c', command], capture_output=True, text=True,
                           cwd=tree, check=False)

@@ -8,14 +8,19 @@ or destroyed after the first spin (the cached wait set is rebuilt), ``async def`
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Any, Callable, Iterator
 
 import pytest
 import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from simdat_msgs.srv import BrakeStep
@@ -135,6 +140,49 @@ def test_timers_async_callbacks_tasks_and_spin_until_future_complete(graph: Grap
     future = outer.call_async(BrakeStep.Request(tick=4))
     graph.executor.spin_until_future_complete(future, timeout_sec=DEADLINE_S)
     assert future.result().tick == 41
+
+
+def test_qos_events_are_reported_also_to_an_idle_node(graph: Graph) -> None:
+    # A reliable subscription to a best-effort publisher: the incompatible-QoS event handler
+    # joins the wait set only every EVENT_POLL_S, and even with nothing else to wake for.
+    events: list[Any] = []
+    graph.server.create_subscription(
+        String, '/lean/qos', lambda _: None,
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE),
+        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=events.append))
+    graph.caller.create_publisher(
+        String, '/lean/qos', QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    deadline = time.monotonic() + DEADLINE_S
+    unblock = threading.Timer(DEADLINE_S, graph.executor.wake)   # a missed event fails
+    unblock.start()
+    try:
+        while not events and time.monotonic() < deadline:
+            graph.executor.spin_once(timeout_sec=None)   # blocks: only the event can end it
+    finally:
+        unblock.cancel()
+    assert events and events[0].total_count >= 1, 'no incompatible-QoS event'
+
+
+def test_use_sim_time_follows_clock_without_waking_for_it(graph: Graph) -> None:
+    graph.server.set_parameters([Parameter('use_sim_time', value=True)])
+    clock_pub = graph.caller.create_publisher(
+        Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    graph.spin_until(lambda: clock_pub.get_subscription_count() > 0, '/clock matched')
+    graph.server.create_service(BrakeStep, '/lean/now', lambda request, response: (
+        setattr(response, 'tick', graph.server.get_clock().now().nanoseconds // 10**9)
+        or response))
+    client = graph.caller.create_client(BrakeStep, '/lean/now')
+    graph.spin_until(client.service_is_ready, 'service available')
+    for sec in (7, 8, 9):   # /clock, then requests: served with that clock once it is in
+        clock_pub.publish(Clock(clock=Time(sec=sec)))
+        deadline = time.monotonic() + DEADLINE_S
+        while graph.call(client, BrakeStep.Request()).tick != sec:
+            assert time.monotonic() < deadline, f'the node never saw /clock {sec} s'
+    clock_pub.publish(Clock(clock=Time(sec=20)))   # an idle node still takes it
+    deadline = time.monotonic() + DEADLINE_S
+    while graph.server.get_clock().now().nanoseconds != 20 * 10**9:
+        assert time.monotonic() < deadline, 'the node never took /clock'
+        graph.executor.spin_once(timeout_sec=None)
 
 
 def test_a_shut_down_context_ends_the_spin(graph: Graph) -> None:

@@ -14,8 +14,15 @@ removing a node does too). One ``spin_once`` waits once and handles every ready 
 directly: a service request is taken, its callback called and the response sent; a client
 response completes the future of its sequence number (done-callbacks run right away, no Task);
 a message goes to its subscription's callback. Everything a node has is served, the parameter
-services (``ros2 param get/set/list``) and the /clock subscription included. A callback that
-returns a coroutine (``async def``), QoS event waitables and ``create_task`` work still run as
+services (``ros2 param get/set/list``) and the /clock subscription included. The QoS event
+handlers rclpy gives every publisher and subscription (warnings of an incompatible QoS or
+type; 22 in the supervisor) join the wait set at most every ``EVENT_POLL_S`` of wall time:
+their status stays set until taken, so a warning comes at most that much later. The /clock
+subscription of ``use_sim_time`` (rclpy's TimeSource; best effort, depth 1) is treated alike:
+it is taken, without waiting on it, each time the executor wakes for anything else (before
+the other callbacks, so a step request sees the clock of the commit before it), and waited on
+every ``EVENT_POLL_S``: a node no longer wakes once a tick for /clock alone. A callback
+that returns a coroutine (``async def``), QoS events and ``create_task`` work still run as
 rclpy Tasks. The pattern is the one of rclpy's own ``wait_for_message``: ``_rclpy.WaitSet``
 from ``rclpy.impl.implementation_singleton``.
 
@@ -28,19 +35,24 @@ from __future__ import annotations
 
 import inspect
 import os
+import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from rclpy.event_handler import EventHandler
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException, TimeoutObject
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 from rclpy.task import Future, Task
+from rclpy.time_source import TimeSource
 from rclpy.utilities import timeout_sec_to_nsec
 from rclpy.waitable import NumberOfEntities
 
 EXECUTOR_ENV = 'SIMDAT_EXECUTOR'
 EXECUTORS = ('lean', 'single', 'events')
+EVENT_POLL_S = 0.25
+"""Wall-clock period [s] at which QoS event handlers join the wait set."""
 
 
 @dataclass
@@ -54,6 +66,15 @@ class _WaitPlan:
     timers: list[tuple[Any, Any]] = field(default_factory=list)
     guards: list[tuple[Any, Any]] = field(default_factory=list)
     waitables: list[Any] = field(default_factory=list)
+    """Waitables other than QoS event handlers: in every wait."""
+    events: list[Any] = field(default_factory=list)
+    """QoS event handlers: in a wait at most every EVENT_POLL_S."""
+    clocks: list[tuple[Any, Any]] = field(default_factory=list)
+    """TimeSource /clock subscriptions: taken after every wait, waited on as the events."""
+    events_due_s: float = 0.0
+    """time.monotonic() at which the event handlers join the wait set again."""
+    events_in: bool = False
+    """Whether the last wait had the event handlers (only then may they be asked)."""
     by_pointer: dict[tuple[str, int], Any] = field(default_factory=dict)
 
 
@@ -184,7 +205,10 @@ class LeanExecutor(Executor):
                 handle = entity.handle
                 target.append((entity, handle))
                 plan.by_pointer[(kind, handle.pointer)] = entity
-        plan.waitables = waitables
+        plan.clocks = [(s, h) for s, h in plan.subscriptions if _is_time_source(s)]
+        plan.subscriptions = [(s, h) for s, h in plan.subscriptions if not _is_time_source(s)]
+        plan.waitables = [w for w in waitables if not isinstance(w, EventHandler)]
+        plan.events = [w for w in waitables if isinstance(w, EventHandler)]
         return plan
 
     @staticmethod
@@ -203,16 +227,31 @@ class LeanExecutor(Executor):
             wait_set.add_guard_condition(handle)
         for waitable in plan.waitables:
             waitable.add_to_wait_set(wait_set)
+        plan.events_in = False
+        if plan.events or plan.clocks:
+            now = time.monotonic()
+            if now >= plan.events_due_s:
+                for _, handle in plan.clocks:
+                    wait_set.add_subscription(handle)
+                for event in plan.events:
+                    event.add_to_wait_set(wait_set)
+                plan.events_in = True
+                plan.events_due_s = now + EVENT_POLL_S
+            else:  # wake by the time they are due, so an idle node still reports them
+                due_ns = int((plan.events_due_s - now) * 1e9) + 1
+                timeout_ns = due_ns if timeout_ns < 0 else min(timeout_ns, due_ns)
         wait_set.wait(timeout_ns)
 
     # --- dispatch --------------------------------------------------------------------------
 
     def _dispatch(self, plan: _WaitPlan) -> None:
         wait_set = plan.wait_set
-        for waitable in plan.waitables:   # QoS events: rare, rclpy's own coroutine path
-            if waitable.is_ready(wait_set):
+        for waitable in plan.waitables + plan.events if plan.events_in else plan.waitables:
+            if waitable.is_ready(wait_set):   # rare: rclpy's own coroutine path
                 data = waitable.take_data()
                 self._spawn(waitable.execute(data))
+        for clock_sub, _ in plan.clocks:   # ready or not: a take that finds nothing is cheap
+            self._take_message(clock_sub)
         entity_of = plan.by_pointer
         for pointer in wait_set.get_ready_entities('timer'):
             timer = entity_of[('timer', pointer)]
@@ -220,7 +259,9 @@ class LeanExecutor(Executor):
                 timer.handle.call_timer()
                 self._call(timer, timer.callback)
         for pointer in wait_set.get_ready_entities('subscription'):
-            self._take_message(entity_of[('subscription', pointer)])
+            sub = entity_of[('subscription', pointer)]
+            if not _is_time_source(sub):   # taken above
+                self._take_message(sub)
         for pointer in wait_set.get_ready_entities('guard_condition'):
             guard = entity_of[('guard_condition', pointer)]
             if guard.callback is not None:
@@ -280,6 +321,11 @@ class LeanExecutor(Executor):
             return
         self._call(srv, srv.callback, request, srv.srv_type.Response(),
                    then=lambda response: srv.send_response(response, header))
+
+
+def _is_time_source(sub: Any) -> bool:
+    """Whether ``sub`` is the /clock subscription rclpy's TimeSource made for use_sim_time."""
+    return isinstance(getattr(sub.callback, '__self__', None), TimeSource)
 
 
 def make_executor(context: Any = None, *, events: bool = True) -> Executor:
