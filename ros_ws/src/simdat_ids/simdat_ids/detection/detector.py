@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from simdat_ids.detection import frame_stream
 from simdat_ids.detection.alerts import SEVERITY_HIGH, Alert, AlertColumns, to_alerts
 from simdat_ids.detection.frame_stream import FrameStream
 from simdat_ids.detection.frames import FrameBatch, last_index_per_key
@@ -108,9 +109,10 @@ class StreamingDetector:
     Each feed returns the alerts of the new frames, plus, with clock-offset periodicity,
     alerts of earlier frames whose id acquired its grid in a block that has just closed
     (``flush`` closes the last block at the end of a stream). By default the rules run frame
-    by frame over per-id state (``frame_stream.FrameStream``); ``per_frame=False`` runs the
-    vectorised rules on the context kept from earlier feeds plus the new frames instead (the
-    reference path, and faster for feeds of thousands of frames).
+    by frame over per-id state (``frame_stream.FrameStream``, for every rule set it
+    ``supports``); ``per_frame=False`` runs the vectorised rules on the context kept from
+    earlier feeds plus the new frames instead (the reference path, and faster for feeds of
+    thousands of frames).
     """
 
     def __init__(self, detector: Detector, per_frame: bool = True) -> None:
@@ -129,7 +131,8 @@ class StreamingDetector:
                       and model.clock_offset is not None else None)
         # The SecOC verifier is sequential: it sees every frame exactly once, never context.
         self._secoc = detector.secoc_checker()
-        self._frames = FrameStream(detector, self._secoc, self._grid) if per_frame else None
+        self._frames = (FrameStream(detector, self._secoc, self._grid)
+                        if per_frame and frame_stream.supports(detector) else None)
 
     def feed(self, frames: Sequence[CanFrame], tick: int) -> list[Alert]:
         """Frames the bus delivered during ``tick``, in bus order; returns their alerts."""

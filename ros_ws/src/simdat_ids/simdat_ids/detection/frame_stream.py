@@ -13,6 +13,7 @@ ros_ws/src/simdat_ids/test/test_frame_stream.py).
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -30,6 +31,16 @@ from simdat_ids.rules.secoc_rule import SecOcChecker
 
 if TYPE_CHECKING:  # detector.py imports this module
     from simdat_ids.detection.detector import Detector
+
+
+def supports(detector: Detector) -> bool:
+    """Whether every rule ``detector`` runs has a per-frame path here (else the streaming
+    detector keeps the vectorised one): a kinematic model part this module does not know
+    (a field beyond the three tolerances it reads, set) has none."""
+    kin = detector.model.kinematic
+    known = {'engine_tol_radps', 'group_tol', 'rate_tol'}
+    return all(getattr(kin, f.name) in (None, {}, ()) for f in fields(kin)
+               if f.name not in known)
 
 
 class FrameStream:

@@ -105,13 +105,19 @@ class KinematicStream:
         if not engine and self._wheel_side.isdisjoint(phys):
             return
         t, age = f.t, eng.max_age_s
-        fresh, omega = self._age_ok(eng.engine_speed, t, age)
-        omega *= self._si[eng.engine_speed]
+        latest, si = self._latest, self._si
+        got = latest.get(eng.engine_speed)
+        fresh = got is not None and (t - got[0]) * 1e-9 <= age
+        omega = (got[1] if got is not None else 0.0) * si[eng.engine_speed]
         total = 0.0
         for k, name in enumerate(eng.wheel_speeds):
-            ok, v = self._age_ok(name, t, age)
-            fresh &= ok
-            v *= self._si[name]
+            got = latest.get(name)
+            if got is None:
+                fresh, v = False, 0.0
+            else:
+                fresh = fresh and (t - got[0]) * 1e-9 <= age
+                v = got[1]
+            v *= si[name]
             total = v if k == 0 else total + v
         speed = total / len(eng.wheel_speeds)
         accel = 0.0

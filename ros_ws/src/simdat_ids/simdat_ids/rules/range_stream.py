@@ -37,8 +37,8 @@ def _fields(data: bytes) -> list[int]:
 
 
 class _SignalCheck:
-    __slots__ = ('sig', 'name', 'dbc', 'dbc_detail', 'low', 'high', 'trained_detail',
-                 'modulus', 'step', 'counter_detail')
+    __slots__ = ('sig', 'name', 'dbc', 'dbc_detail', 'low', 'high', 'trained',
+                 'trained_detail', 'modulus', 'step', 'counter_detail')
 
     def __init__(self, sig: ScalarSignal, low: float, high: float, modulus: int,
                  step: int) -> None:
@@ -50,6 +50,7 @@ class _SignalCheck:
             self.dbc = (spec.minimum, spec.maximum)
         self.dbc_detail = f'{sig.name} outside DBC range'
         self.low, self.high = low, high
+        self.trained = math.isfinite(low)
         self.trained_detail = f'{sig.name} outside trained range'
         self.modulus, self.step = modulus, step
         self.counter_detail = f'{sig.name} counter jump'
@@ -89,6 +90,8 @@ class RangeStream:
                 continue
             check = _SignalCheck(sig, float(model.signal_low[i]), float(model.signal_high[i]),
                                  int(model.signal_modulus[i]), int(model.signal_step[i]))
+            if check.dbc is None and not check.trained and check.modulus <= 0:
+                continue  # nothing to judge
             by_key.setdefault(sig.spec.frame_key, []).append(check)
         self._signals = by_key
 
@@ -138,14 +141,14 @@ class RangeStream:
         value = f.phys.get(chk.name)
         if value is None:
             return
-        if chk.dbc is not None:
-            dev = max(chk.dbc[0] - value, value - chk.dbc[1])
-            if dev > 0:
-                out.append((f.row, RULE_RANGE, chk.dbc_detail, dev, 0.0, SEVERITY_HIGH))
-        if math.isfinite(chk.low):
-            dev = max(chk.low - value, value - chk.high)
-            if dev > 0:
-                out.append((f.row, RULE_RANGE, chk.trained_detail, dev, 0.0, SEVERITY_LOW))
+        # v < lo or v > hi is max(lo - v, v - hi) > 0 for finite floats (a - b > 0 iff a > b).
+        dbc = chk.dbc
+        if dbc is not None and (value < dbc[0] or value > dbc[1]):
+            out.append((f.row, RULE_RANGE, chk.dbc_detail, max(dbc[0] - value, value - dbc[1]),
+                        0.0, SEVERITY_HIGH))
+        if chk.trained and (value < chk.low or value > chk.high):
+            out.append((f.row, RULE_RANGE, chk.trained_detail,
+                        max(chk.low - value, value - chk.high), 0.0, SEVERITY_LOW))
         if chk.modulus > 0 and f.prev is not None:
             miss = (f.raw[chk.name] - f.prev.raw_of(chk.sig) - chk.step) % chk.modulus
             if miss > 0:
