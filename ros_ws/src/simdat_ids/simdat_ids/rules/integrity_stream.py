@@ -1,17 +1,47 @@
 """Integrity frame by frame (the streaming path of ``integrity.check``): each ``integrity:``
-entry's checksum (computed by ``integrity.expected_checksum`` itself) and its counter against
-the previous frame of the same id.
+entry's checksum (``frame_checksum``, the scalar twin of ``integrity.expected_checksum``,
+tested equal on random payloads) and its counter against the previous frame of the same id.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from simdat_ids.detection.alerts import RULE_INTEGRITY, SEVERITY_HIGH
+from simdat_ids.detection.frames import EXTENDED_KEY_BIT
 from simdat_ids.detection.profile import IntegrityCheck, Profile
 from simdat_ids.rules.frame_view import FrameView, ScalarSignal
-from simdat_ids.rules.integrity import expected_checksum
 from simdat_ids.rules.periodicity_stream import AlertRow
+from simdat_vehicle.can.e2e import crc8_sae_j1850
+
+
+def _digit_sum(value: int, bits: int) -> int:
+    total, mask = 0, (1 << bits) - 1
+    while value:
+        total += value & mask
+        value >>= bits
+    return total
+
+
+def frame_checksum(check: IntegrityCheck, data: bytes, dlc: int) -> int:
+    """The checksum one payload (8 bytes, zero beyond ``dlc``) should carry under
+    ``check.checksum`` (kinds as in the integrity module doc)."""
+    frame_id = check.frame_key & ~EXTENDED_KEY_BIT
+    if check.checksum == 'toyota':
+        return (dlc + _digit_sum(frame_id, 8) + sum(data[:max(dlc - 1, 0)])) & 0xFF
+    if check.checksum == 'honda':
+        total = 0
+        for k in range(min(dlc, 8)):
+            b = data[k]
+            total += b >> 4 if k == dlc - 1 else (b & 0xF) + (b >> 4)
+        s = 8 - (_digit_sum(frame_id, 4) + total)
+        if check.frame_key & EXTENDED_KEY_BIT:
+            s += 3
+        return s & 0xF
+    if check.checksum == 'autosar_e2e_p1':
+        assert check.checksum_spec is not None
+        crc_byte = check.checksum_spec.start_bit // 8
+        head = bytes((check.data_id & 0xFF, (check.data_id >> 8) & 0xFF))
+        return crc8_sae_j1850(head + data[:crc_byte], 0xFF) ^ 0xFF
+    raise ValueError(f'unknown checksum kind {check.checksum!r}')
 
 
 class _Entry:
@@ -50,8 +80,7 @@ class IntegrityStream:
                 continue
             if entry.checksum is not None:
                 got = entry.checksum.raw(f.word_le, f.word_be)
-                data = np.frombuffer(f.data, np.uint8).reshape(1, 8)
-                want = int(expected_checksum(chk, data, np.array([f.dlc], np.int64))[0])
+                want = frame_checksum(chk, f.data, f.dlc)
                 if got != want:
                     out.append((f.row, RULE_INTEGRITY, entry.checksum_detail, float(got),
                                 float(want), SEVERITY_HIGH))
