@@ -20,6 +20,15 @@ Two profiles:
 Without the shift cause, the first shift_time_s (0.3 s) of a ramp looks like a downshift's
 inertia phase (TPR 0.94 for a 0.5 s ramp, 0.86 for a 1 s ramp, last session's figures); with
 it, a ramp at a steady throttle is no downshift and is flagged from its first frames.
+The same four masquerades on the RAV4 preset (the vehicle: key of the scenario; opendbc's
+toyota_new_mc_pt bus, converter automatic, no gear number on the bus): the attacker silences
+the powertrain ECU and sends ENGINE_RPM spoofed, GAS_PEDAL (valid Toyota checksums) and
+GEAR_PACKET as last seen. Scored with the shipped rav4_profile.yaml (shift cause on
+GAS_PEDAL.GAS_PEDAL, D only), its model fitted on the RAV4 preset's benign drive
+(simdat_vehicle/config/rav4_scenario.yaml, 120 s, seed 1: launch, kick-downs, coasting to a
+stop); the benign test drives are the same drive with seed 2 and the attack scenario's cruise
+without the attack.
+
 The attack starts at 10 s, as in the shipped scenarios (the car has settled: in the first
 seconds of the drive the follow controller is still opening the throttle).
 """
@@ -32,12 +41,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_ids_in_simulation import simulate
+from test_ids_stream_equality import tick_slices
 
 from simdat_ids.detection.alerts import RULE_KINEMATIC
-from simdat_ids.detection.detector import Detector
-from simdat_ids.detection.ids_client import IdsClient
+from simdat_ids.detection.detector import Detector, StreamingDetector
+from simdat_ids.detection.ids_client import IdsClient, packaged
 from simdat_ids.detection.model import Model, calibrate
-from simdat_ids.detection.profile import Profile, ShiftCause
+from simdat_ids.detection.profile import Profile, ShiftCause, load_profile
 from simdat_ids.evaluation.sim_run import SimRun
 from simdat_vehicle.scenario.config import ScenarioConfig, load_scenario
 
@@ -45,6 +55,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config/scenarios'
 ONSET_TICK, DURATION_TICKS, TICKS = 500, 100, 650
 ENGINE_DATA = 0x100
+ENGINE_RPM = 0x1C4  # the RAV4 bus (toyota_new_mc_pt)
+RAV4 = 'rav4_2018_2.5'
+RAV4_DRIVE = ROOT / 'ros_ws/src/simdat_vehicle/simdat_vehicle/config/rav4_scenario.yaml'
 # (scenario file, attack parameters): 6500 rpm fits no gear at 90 km/h; 5700 rpm is third
 # gear's line at 90 km/h (four steps below the seventh the car is in).
 CASES = {
@@ -65,6 +78,26 @@ def _scenario(name: str, params: dict[str, float]) -> ScenarioConfig:
 @pytest.fixture(scope='module')
 def runs() -> dict[str, SimRun]:
     return {case: simulate(_scenario(*CASES[case]), ticks=TICKS) for case in CASES}
+
+
+@pytest.fixture(scope='module')
+def rav4_runs() -> dict[str, SimRun]:
+    return {case: simulate(_scenario(*CASES[case]).replace(vehicle=RAV4), ticks=TICKS)
+            for case in CASES}
+
+
+@pytest.fixture(scope='module')
+def rav4() -> tuple[Profile, Model, dict[str, SimRun]]:
+    """The shipped RAV4 profile, its model fitted on the RAV4 benign drive (seed 1), and the
+    benign test drives: seed 2 of that drive and the attack scenario's cruise."""
+    with pytest.warns(UserWarning, match='PCS_HUD'):
+        profile = load_profile(packaged('rav4_profile.yaml'))
+    drive = load_scenario(RAV4_DRIVE)
+    model = calibrate(simulate(drive, ticks=6000, seed=1).frames, profile,
+                      'rav4_scenario.yaml seed 1')
+    cruise = _scenario(*CASES['constant_6500']).replace(vehicle=RAV4, attacks=())
+    return profile, model, {'rav4_scenario seed 2': simulate(drive, ticks=6000, seed=2),
+                            'rpm_spoof cruise': simulate(cruise, ticks=TICKS)}
 
 
 @pytest.fixture(scope='module')
@@ -180,3 +213,57 @@ def test_no_gear_profile_on_a_benign_drive(no_gear: tuple[Profile, Model, SimRun
 
 def test_benign_drive_raises_no_kinematic_alert(benign: SimRun) -> None:
     assert not any(a.rule == RULE_KINEMATIC for a in benign.alerts)
+
+
+@pytest.mark.parametrize('case', sorted(CASES))
+def test_rav4_masquerade_caught(rav4_runs: dict[str, SimRun],
+                                rav4: tuple[Profile, Model, dict[str, SimRun]], case: str
+                                ) -> None:
+    profile, model, _ = rav4
+    run = rav4_runs[case]
+    positives = (run.sender == 'attacker') & (run.frames.arbitration_id == ENGINE_RPM)
+    assert positives.sum() >= 80  # 2 s of ENGINE_RPM every 24 ms
+    rows = np.array(sorted({a.frame_index for a in Detector(profile, model).detect(run.frames)
+                            if a.rule == RULE_KINEMATIC}), np.int64)
+    tpr, latency, fpr = _scores(run, rows, positives)
+    print(f'{case} (RAV4, shipped profile): TPR {tpr:.3f} latency {latency:.3f} s '
+          f'FPR {fpr:.5f}')
+    assert tpr >= 0.95 and latency <= 0.1
+    assert fpr <= 1e-3  # the genuine frame after the attack ends may differ in a rate check
+
+
+def test_rav4_shift_cause_quiet_on_benign_drives(rav4: tuple[Profile, Model, dict[str, SimRun]]
+                                                 ) -> None:
+    """The shift cause's own false-positive rate on the benign test drives is 0 (other
+    kinematic alerts there are the rate limit's, which the simulated shifts exceed)."""
+    profile, model, drives = rav4
+    cause = model.kinematic.shift_cause
+    assert cause is not None
+    print(f'RAV4 shift cause fitted on rav4_scenario seed 1: {cause}')
+    assert cause.downshift_frames > 0 and cause.min_pedal_rise > 0.0
+    for name, run in drives.items():
+        kin = [a for a in Detector(profile, model).detect(run.frames)
+               if a.rule == RULE_KINEMATIC]
+        uncaused = [a for a in kin if NO_CAUSE in a.detail]
+        print(f'RAV4 benign {name}: {len(kin)} kinematic alerts, {len(uncaused)} shift-cause '
+              f'alerts over {len(run.frames)} frames')
+        assert uncaused == []
+
+
+@pytest.mark.parametrize('case', ['ramp_0.5s_to_6500', 'ramp_1s_to_3rd'])
+def test_rav4_streaming_equals_offline(rav4_runs: dict[str, SimRun],
+                                       rav4: tuple[Profile, Model, dict[str, SimRun]],
+                                       case: str) -> None:
+    """Fed tick by tick, the streaming detector (the pedal-rise queues carried in the gear
+    tracker's state) gives the alerts of one offline pass."""
+    profile, model, _ = rav4
+    batch = rav4_runs[case].frames
+    detector = Detector(profile, model)
+    offline = detector.detect(batch)
+    stream = StreamingDetector(detector)
+    streamed = []
+    for part in tick_slices(batch):
+        streamed += stream.feed_batch(batch.take(part))
+    streamed += stream.flush()
+    assert any(NO_CAUSE in a.detail for a in offline)
+    assert sorted(streamed, key=lambda a: (a.frame_index, a.rule, a.detail)) == offline

@@ -5,8 +5,8 @@ The drive is the RAV4 preset's own benign scenario (simdat_vehicle/config/rav4_s
 training part) and scored on the rest: no engine-coupling or checksum alert on the genuine
 frames. Then an RPM masquerade is written into the scored part (ENGINE_RPM carries no
 checksum or counter in this DBC, so the frames stay protocol-correct): constant 6500 rpm, and a
-1 s ramp from the genuine value to 6500 rpm, each for 4 s; and one SPEED frame with a wrong
-Toyota checksum.
+1 s ramp from the genuine value to 6500 rpm, each for 4 s, while the genuine GAS_PEDAL frames go
+on (the pedal holds); and one SPEED frame with a wrong Toyota checksum.
 """
 
 from __future__ import annotations
@@ -98,13 +98,9 @@ def test_rav4_rpm_masquerade_caught(drive: FrameBatch, profile: Profile, ramp_s:
     print(f'RAV4 masquerade 6500 rpm, ramp {ramp_s} s: TPR {tpr:.3f} latency {latency:.3f} s '
           f'FPR {fpr:.5f} ({int(hit.sum())} spoofed frames)')
     assert fpr <= 1e-3
-    if ramp_s == 0.0:
-        assert tpr >= 0.95 and latency <= 0.1
-    else:  # no gear signal: a ramp passes for a downshift for one shift time (1 s here)
-        window_s = (ATTACK_NS[1] - ATTACK_NS[0]) * 1e-9
-        assert profile.engine is not None
-        slack_s = profile.engine.shift_time_s + 0.1
-        assert latency <= slack_s and tpr >= 1.0 - slack_s / window_s
+    # No gear number on this bus: the ramp is told from a downshift by the pedal, which stays
+    # where it was (the profile's shift cause, rules/shift_cause.py).
+    assert tpr >= 0.95 and latency <= 0.1
 
 
 def test_rav4_checksum_mismatch_caught(drive: FrameBatch, profile: Profile) -> None:

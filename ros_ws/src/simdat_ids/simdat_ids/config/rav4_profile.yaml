@@ -34,6 +34,7 @@ signals:
   - WHEEL_SPEEDS.WHEEL_SPEED_RR
   - SPEED.SPEED                         # [DBC] vehicle speed, 0.01 km/h/bit
   - GEAR_PACKET.GEAR                    # [DBC] selector: 0 D, 1 S, 8 N, 16 R, 32 P (no gear number)
+  - GAS_PEDAL.GAS_PEDAL                 # [DBC] accelerator pedal, 0.5 %/bit
 periodicity: {min_frames: 20, aperiodic_jitter_fraction: 0.5}
 range: {margin_fraction: 0.1}
 burst: {window_s: 0.1, count_margin: 2}
@@ -73,6 +74,24 @@ kinematic:
       signal: GEAR_PACKET.GEAR
       decoupled_values: [8, 16, 32]     # [DBC] N, R (reverse ratio not modelled), P
       max_age_s: 2.5                    # [OP] GEAR_PACKET at 1 Hz
+    # A downshift needs a cause (rules/shift_cause.py): the pedal rose, or the engine is low
+    # in its gear (coasting down). Engine speed leaving its gear's line upwards at a steady
+    # pedal is no kick-down: that is what tells an RPM ramp from a downshift without a gear
+    # number on the bus. Thresholds are fitted on the training frames (the model's
+    # kinematic.shift_cause); these are the inputs and priors.
+    shift_cause:
+      pedal: GAS_PEDAL.GAS_PEDAL        # [DBC] accelerator pedal [%]; [OP] 33 Hz
+      pedal_max_age_s: 0.1              # [OP] GAS_PEDAL every 30 ms: three periods
+      # [est] a kick-down follows the pedal within the TCU's shift decision and torque phase;
+      # 1.5 s covers a 1 s decision delay plus 40 % of a 0.6..0.8 s clutch-to-clutch shift.
+      window_s: 1.5
+      # Prior of the coasting limit, raised by training: closed-throttle downshifts of
+      # Toyota's A761E, 6 -> 5 at 52..57 km/h (jdmfsm.info rm0000014bs000x), put the engine
+      # at <= 1141 rpm in 6th on these ratios [TMC-AT] and tyres [LTN]; rounded up [est].
+      coast_downshift_max_rpm: 1200.0
+      # The box shifts by itself only in D [DBC VAL_ 956 GEAR 0 "D"]; in S (sequential) the
+      # driver may move down at will, so no cause is needed there.
+      auto_mode: {signal: GEAR_PACKET.GEAR, values: [0], max_age_s: 2.5}
   consistency_groups:
     - {name: wheel_speeds, signals: [WHEEL_SPEEDS.WHEEL_SPEED_FL, WHEEL_SPEEDS.WHEEL_SPEED_FR,
                                      WHEEL_SPEEDS.WHEEL_SPEED_RL, WHEEL_SPEEDS.WHEEL_SPEED_RR],

@@ -34,6 +34,8 @@ from simdat_ids.rules.shift_cause import ShiftCauseModel
 from simdat_ids.rules.signal_values import lsb_si as _lsb
 from simdat_ids.rules.signal_values import si_values as _si
 
+NO_CAUSE_DETAIL = 'engine speed left its gear upwards with no pedal rise: no downshift [rad/s]'
+
 
 @dataclass(frozen=True)
 class KinematicModel:
@@ -134,8 +136,9 @@ def check_stateful(feat: Features, model: KinematicModel, profile: Profile,
         out.add(verdicts.rows[high], verdicts.residual[high], tol, SEVERITY_HIGH,
                 'engine speed vs wheel speed, no gear state fits [rad/s]')
         out.add(verdicts.rows[uncaused], verdicts.residual[uncaused], tol, SEVERITY_HIGH,
-                'engine speed left its gear upwards with no pedal rise: no downshift [rad/s]')
-        out.add(verdicts.rows[~high], verdicts.residual[~high], tol, SEVERITY_MEDIUM,
+                NO_CAUSE_DETAIL)
+        medium = verdicts.medium & ~uncaused
+        out.add(verdicts.rows[medium], verdicts.residual[medium], tol, SEVERITY_MEDIUM,
                 'engine speed fits another gear than reported [rad/s]')
         rows, rate = gear_tracker.rate_violations(feat, profile, eng)
         out.add(rows, rate, eng.max_accel_radps2, SEVERITY_HIGH,

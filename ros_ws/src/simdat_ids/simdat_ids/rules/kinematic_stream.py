@@ -17,12 +17,14 @@ import numpy as np
 
 from simdat_ids.detection.alerts import RULE_KINEMATIC, SEVERITY_HIGH, SEVERITY_MEDIUM
 from simdat_ids.detection.profile import DecoupledState, Profile
-from simdat_ids.rules import gear_tracker
+from simdat_ids.rules import gear_tracker, kinematic
 from simdat_ids.rules.frame_view import FrameView, ScalarSignal
 from simdat_ids.rules.gear_tracker import EngineEvents, TrackerState
 from simdat_ids.rules.kinematic import KinematicModel
 from simdat_ids.rules.periodicity_stream import AlertRow
+from simdat_ids.rules.shift_cause import CauseInputs
 
+NO_CAUSE_DETAIL = kinematic.NO_CAUSE_DETAIL
 # The engine coupling's wheel acceleration looks back max(2 x sample_skew_s, this) [s]
 # (gear_tracker.engine_events).
 MIN_ACCEL_WINDOW_S = 0.02
@@ -54,6 +56,12 @@ class KinematicStream:
         self._eng = eng if eng is not None and model.engine_tol_radps is not None else None
         self._tol = model.engine_tol_radps
         self._events: list[tuple[int, int, int, float, float, float, bool, int, int]] = []
+        # Shift cause (shift_cause.inputs): per event the latest pedal sample and whether the
+        # check applies; only without a gear signal.
+        self._cause_model = model.shift_cause
+        self._cause = (eng.shift_cause if eng is not None and eng.gear is None
+                       and self._eng is not None else None)
+        self._cause_rows: list[tuple[int, float, bool]] = []
         self._rate_alerts: list[AlertRow] = []
         if self._eng is not None:
             eng = self._eng
@@ -130,8 +138,23 @@ class KinematicStream:
         self._events.append((f.row, t, gear_tracker.SIDE_ENGINE if engine
                              else gear_tracker.SIDE_WHEEL, omega, speed, accel, coupled,
                              self._gear(eng.gear, t, age), self._gear(eng.target_gear, t, age)))
+        if self._cause is not None:
+            self._cause_rows.append(self._cause_inputs(t))
         if self._rate_on and eng.engine_speed in phys:
             self._engine_rate(f)
+
+    def _cause_inputs(self, t: int) -> tuple[int, float, bool]:
+        cause = self._cause
+        assert cause is not None
+        got = self._latest.get(cause.pedal)
+        if got is None:  # no pedal sample yet: nothing to push, no check
+            return 1 << 62, 0.0, False
+        active = (t - got[0]) * 1e-9 <= cause.pedal_max_age_s
+        mode = cause.auto_mode
+        if active and mode is not None:
+            ok, v = self._age_ok(mode.signal, t, mode.max_age_s)
+            active = ok and v in mode.values
+        return got[0], got[1] * self._si[cause.pedal], active
 
     def _wheel_accel(self, t: int, v: float) -> None:
         hist = self._w_hist
@@ -214,6 +237,7 @@ class KinematicStream:
         """Start a batch: no events collected yet."""
         self._events = []
         self._rate_alerts = []
+        self._cause_rows = []
 
     def end_batch(self, out: list[AlertRow]) -> None:
         """Track the batch's engine events (carrying the tracker state) and add the alerts."""
@@ -227,13 +251,18 @@ class KinematicStream:
             np.array(cols[0], np.int64), np.array(cols[1], np.int64), np.array(cols[2]),
             np.array(cols[3], float), np.array(cols[4], float) / self._eng.tyre_radius_m,
             np.array(cols[4], float), np.array(cols[5], float), np.array(cols[6], bool),
-            np.array(cols[7], np.int64), np.array(cols[8], np.int64))
+            np.array(cols[7], np.int64), np.array(cols[8], np.int64), self._cause_columns())
         verdicts, self.tracker = gear_tracker.track(events, self._eng, self._tol,
-                                                    self.tracker, 0)
+                                                    self.tracker, 0, self._cause_model)
         tol = self._tol
-        for row, res, medium in zip(verdicts.rows.tolist(), verdicts.residual.tolist(),
-                                    verdicts.medium.tolist(), strict=True):
-            if medium:
+        uncaused = (verdicts.uncaused.tolist() if verdicts.uncaused is not None
+                    else [False] * verdicts.rows.shape[0])
+        for row, res, medium, no_cause in zip(verdicts.rows.tolist(),
+                                              verdicts.residual.tolist(),
+                                              verdicts.medium.tolist(), uncaused, strict=True):
+            if no_cause:
+                out.append((row, RULE_KINEMATIC, NO_CAUSE_DETAIL, res, tol, SEVERITY_HIGH))
+            elif medium:
                 out.append((row, RULE_KINEMATIC,
                             'engine speed fits another gear than reported [rad/s]', res, tol,
                             SEVERITY_MEDIUM))
@@ -241,3 +270,10 @@ class KinematicStream:
                 out.append((row, RULE_KINEMATIC,
                             'engine speed vs wheel speed, no gear state fits [rad/s]', res,
                             tol, SEVERITY_HIGH))
+
+    def _cause_columns(self) -> CauseInputs | None:
+        if self._cause is None:
+            return None
+        cols = list(zip(*self._cause_rows, strict=True))
+        return CauseInputs(np.array(cols[0], np.int64), np.array(cols[1], float),
+                           np.array(cols[2], bool))
