@@ -3,7 +3,8 @@
 Rule sets: 'paper' = road_profile_paper.yaml trained on the capture's benign start (the rules
 before issue 12); 'new' = road_profile.yaml with the shipped road_model.json (clock-offset
 periodicity, tail thresholds). Detection only (the log is read once, outside the timing);
-best of REPEATS. Prints figures only (``--json``: also one JSON line).
+best of REPEATS, wall time and (the machine is shared) CPU time of this process. Prints
+figures only (``--json``: also one JSON line).
 
 Run: bash -c '. tools/env.sh && python bench/ids.py [--json]'
 """
@@ -51,15 +52,17 @@ def measure_all(road: Path) -> dict[str, dict[str, Any]]:
         own = calibrate(batch.take(np.nonzero(rel < attack.interval_s[0])[0]), paper)
         capture_fps = len(batch) / ((batch.time_ns[-1] - batch.time_ns[0]) * 1e-9)
         for name, detector in (('paper', Detector(paper, own)), ('new', Detector(new, shipped))):
-            best = float('inf')
+            best = cpu = float('inf')
             for _ in range(REPEATS):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 detector.detect_columns(batch)
                 best = min(best, time.perf_counter() - t0)
+                cpu = min(cpu, time.process_time() - c0)
             fps = len(batch) / best
             out[f'{log.stem} {name}'] = {
                 'capture': log.name, 'rules': name, 'frames': len(batch), 'read_s': read_s,
-                'detect_s': best, 'frames_per_s': fps, 'x_real_time': fps / capture_fps}
+                'detect_s': best, 'frames_per_s': fps, 'x_real_time': fps / capture_fps,
+                'cpu_frames_per_s': len(batch) / cpu}
     return out
 
 
@@ -71,10 +74,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     rows = measure_all(road)
     print(f'{"capture":<30} {"rules":<6} {"frames":>7} {"read_s":>7} {"detect_s":>8}'
-          f' {"frames/s":>11} {"x real time":>11}')
+          f' {"frames/s":>11} {"x real time":>11} {"CPU frames/s":>12}')
     for r in rows.values():
         print(f'{r["capture"]:<30} {r["rules"]:<6} {r["frames"]:>7} {r["read_s"]:>7.3f}'
-              f' {r["detect_s"]:>8.4f} {r["frames_per_s"]:>11,.0f} {r["x_real_time"]:>11,.0f}')
+              f' {r["detect_s"]:>8.4f} {r["frames_per_s"]:>11,.0f} {r["x_real_time"]:>11,.0f}'
+              f' {r["cpu_frames_per_s"]:>12,.0f}')
     if '--json' in args:
         print(json.dumps({'bench': 'ids', 'repeats': REPEATS, 'captures': rows},
                          sort_keys=True))

@@ -231,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     if offline:
         print('offline (bench/ids.py, same run):')
         for name, r in offline.items():
-            print(f'  {name:<40} {r["frames_per_s"]:>12,.0f} frames/s')
+            print(f'  {name:<40} {r["frames_per_s"]:>12,.0f} frames/s wall,'
+                  f' {r["cpu_frames_per_s"]:>12,.0f} CPU')
     if args.json:
         print(json.dumps({'bench': 'ids_stream', 'repeats': args.repeats, 'workloads': rows,
                           'rules_cpu_us_per_tick': breakdown, 'offline': offline},

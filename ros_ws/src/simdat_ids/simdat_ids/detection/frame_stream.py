@@ -83,7 +83,7 @@ class FrameStream:
         dlcs = batch.dlc.tolist()
         raw = np.ascontiguousarray(batch.data).tobytes()
         out: list[AlertRow] = []
-        last, signals, latest = self._last, self._signals, self._latest
+        last, signals, latest = self._last, self._signals, self._latest.values
         timing, rng, burst, kin = self._timing, self._range, self._burst, self._kinematic
         integrity, secoc, secured = self._integrity, self._secoc, self._secured
         grid_rows: list[int] = []
@@ -97,7 +97,8 @@ class FrameStream:
             sigs = signals.get(key)
             if sigs is not None:
                 f.decode(sigs)
-                latest.update(f)
+                for name, value in f.phys.items():
+                    latest[name] = (env, value)
             timing.frame(f, out)
             if self._grid is not None:
                 c = self._clock.get(key, -1)

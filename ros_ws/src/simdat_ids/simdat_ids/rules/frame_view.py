@@ -37,9 +37,9 @@ class ScalarSignal:
         self.offset = spec.offset
         self.si_factor = spec.si_factor
 
-    def raw(self, word_le: int, word_be: int) -> int:
-        """The raw integer from the payload read little endian / big endian (8 bytes)."""
-        raw = ((word_be if self.big_endian else word_le) >> self.shift) & self.mask
+    def raw(self, f: FrameView) -> int:
+        """The raw integer in frame ``f``'s payload (zero-padded to 8 bytes)."""
+        raw = ((f.word_be() if self.big_endian else f.word_le) >> self.shift) & self.mask
         if self.sign and raw >= self.sign:
             raw -= self.sign << 1
         return raw
@@ -50,7 +50,8 @@ class FrameView:
     (8 bytes, zero beyond the DLC) and the words it reads as; ``raw``/``phys`` the signals it
     carries (DLC long enough) by name; ``prev`` the previous frame of the same id."""
 
-    __slots__ = ('row', 'key', 't', 'dlc', 'data', 'word_le', 'word_be', 'raw', 'phys', 'prev')
+    __slots__ = ('row', 'key', 't', 'dlc', 'data', 'word_le', '_word_be', 'raw', 'phys',
+                 'prev')
 
     def __init__(self, row: int, key: int, t: int, dlc: int, data: bytes,
                  prev: FrameView | None) -> None:
@@ -60,20 +61,26 @@ class FrameView:
         self.dlc = dlc
         self.data = data
         self.word_le = int.from_bytes(data, 'little')
-        self.word_be = int.from_bytes(data, 'big')
+        self._word_be = -1  # read on demand: most layouts are little endian
         self.raw: dict[str, int] = {}
         self.phys: dict[str, float] = {}
         self.prev = prev
+
+    def word_be(self) -> int:
+        """The payload read as one big-endian 64-bit word."""
+        if self._word_be < 0:
+            self._word_be = int.from_bytes(self.data, 'big')
+        return self._word_be
 
     def decode(self, signals: list[ScalarSignal]) -> None:
         """Decode the signals of this frame's id that its DLC carries."""
         for sig in signals:
             if self.dlc >= sig.needed:
-                raw = sig.raw(self.word_le, self.word_be)
+                raw = sig.raw(self)
                 self.raw[sig.name] = raw
                 self.phys[sig.name] = raw * sig.scale + sig.offset
 
     def raw_of(self, sig: ScalarSignal) -> int:
         """The raw value of ``sig`` in this payload, carried or not (zero-padded bytes)."""
         got = self.raw.get(sig.name)
-        return sig.raw(self.word_le, self.word_be) if got is None else got
+        return sig.raw(self) if got is None else got

@@ -79,15 +79,15 @@ class IntegrityStream:
             if f.dlc < chk.length:
                 continue
             if entry.checksum is not None:
-                got = entry.checksum.raw(f.word_le, f.word_be)
+                got = entry.checksum.raw(f)
                 want = frame_checksum(chk, f.data, f.dlc)
                 if got != want:
                     out.append((f.row, RULE_INTEGRITY, entry.checksum_detail, float(got),
                                 float(want), SEVERITY_HIGH))
             prev = f.prev
             if entry.counter is not None and prev is not None and prev.dlc >= chk.length:
-                counter = entry.counter.raw(f.word_le, f.word_be)
-                expected = (entry.counter.raw(prev.word_le, prev.word_be) + 1) % \
+                counter = entry.counter.raw(f)
+                expected = (entry.counter.raw(prev) + 1) % \
                     chk.counter_modulo
                 if counter != expected:
                     out.append((f.row, RULE_INTEGRITY, entry.counter_detail, float(counter),
