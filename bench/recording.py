@@ -56,24 +56,47 @@ def _run(duration_s: float, out: Path, hook: Any = None) -> None:
     execute_run(config, transport, hook)
 
 
-def share() -> None:
-    spent = [0.0]
-    original = recording.RunRecorder.record_tick
+def share() -> dict[str, float]:
+    """The recorder's share of a real 1-min run: wall and CPU time of ``record_tick`` and of
+    ``close`` (the last Parquet row groups, the MCAP summary), per tick."""
+    spent = {'wall': 0.0, 'cpu': 0.0, 'close_wall': 0.0, 'close_cpu': 0.0}
+    original, original_close = recording.RunRecorder.record_tick, recording.RunRecorder.close
 
     def timed(self: Any, *args: Any) -> None:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         original(self, *args)
-        spent[0] += time.perf_counter() - start
+        spent['wall'] += time.perf_counter() - start
+        spent['cpu'] += time.thread_time() - start_cpu
+
+    def timed_close(self: Any) -> None:
+        start, start_cpu = time.perf_counter(), time.thread_time()
+        original_close(self)
+        spent['close_wall'] += time.perf_counter() - start
+        spent['close_cpu'] += time.thread_time() - start_cpu
 
     recording.RunRecorder.record_tick = timed  # type: ignore[method-assign]
-    with tempfile.TemporaryDirectory() as folder:
-        start = time.perf_counter()
-        _run(60.0, Path(folder) / 'run')
-        total = time.perf_counter() - start
-    recording.RunRecorder.record_tick = original  # type: ignore[method-assign]
-    print(f'real 1 min run: {total / TICKS_PER_MIN * 1e3:.2f} ms/tick, recorder '
-          f'{spent[0] / TICKS_PER_MIN * 1e3:.2f} ms/tick = {100 * spent[0] / total:.1f} % '
-          'of tick time (bag + Parquet)')
+    recording.RunRecorder.close = timed_close  # type: ignore[method-assign]
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            start, start_cpu = time.perf_counter(), time.thread_time()
+            _run(60.0, Path(folder) / 'run')
+            total, total_cpu = time.perf_counter() - start, time.thread_time() - start_cpu
+    finally:
+        recording.RunRecorder.record_tick = original  # type: ignore[method-assign]
+        recording.RunRecorder.close = original_close  # type: ignore[method-assign]
+    per_tick = {key: value / TICKS_PER_MIN * 1e3 for key, value in spent.items()}
+    whole, whole_cpu = (per_tick['wall'] + per_tick['close_wall'],
+                        per_tick['cpu'] + per_tick['close_cpu'])
+    print(f'real 1 min run: {total / TICKS_PER_MIN * 1e3:.2f} ms/tick wall '
+          f'({total_cpu / TICKS_PER_MIN * 1e3:.2f} CPU); recorder record_tick + close '
+          f'{whole:.3f} ms/tick wall, {whole_cpu:.3f} ms/tick CPU '
+          f'(record_tick {per_tick["cpu"]:.3f}, close {per_tick["close_cpu"]:.3f} CPU) = '
+          f'{100 * whole_cpu / (total_cpu / TICKS_PER_MIN * 1e3):.1f} % of the tick CPU time')
+    return {'recorder_ms_per_tick': whole, 'recorder_cpu_ms_per_tick': whole_cpu,
+            'record_tick_cpu_ms_per_tick': per_tick['cpu'],
+            'close_cpu_ms_per_tick': per_tick['close_cpu'],
+            'run_ms_per_tick': total / TICKS_PER_MIN * 1e3,
+            'run_cpu_ms_per_tick': total_cpu / TICKS_PER_MIN * 1e3}
 
 
 def _capture(folder: Path) -> list[tuple[Any, dict[str, StepResult[Any]], BusWindow]]:

@@ -80,6 +80,16 @@ class ParquetTable:
         if len(self._pending) >= self._row_group_rows:
             self._write_row_group()
 
+    def extend(self, rows: list[tuple[Any, ...]]) -> None:
+        """Add rows in order; row groups end at the same rows as ``append`` one by one."""
+        pending = self._pending
+        room = self._row_group_rows - len(pending)
+        if len(rows) < room:
+            pending.extend(rows)
+            return
+        for row in rows:
+            self.append(row)
+
     def _write_row_group(self) -> None:
         if not self._pending:
             return

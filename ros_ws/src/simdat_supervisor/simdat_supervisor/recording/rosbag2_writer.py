@@ -30,6 +30,7 @@ import yaml
 from mcap.writer import CompressionType, IndexType, Writer
 
 from simdat_supervisor.errors import RecordingError
+from simdat_supervisor.recording.mcap_append import MessageAppender
 from simdat_vehicle.outputs import write_text_atomic
 
 ROSBAG2_VERSION = 9
@@ -125,6 +126,8 @@ class Rosbag2Writer:
             raise RecordingError(f'{folder}: cannot create the recording: {err}') from err
         self._writer = pinned_mcap_writer(self._stream)
         self._writer.start(profile='ros2', library=MCAP_LIBRARY)
+        # add_message's bytes at a fraction of its cost (None: another mcap version)
+        self._append = MessageAppender.for_writer(self._writer, CHUNK_SIZE_BYTES)
         self._schemas: dict[str, int] = {}
         self._span = _Span()
         self._closed = False
@@ -165,17 +168,21 @@ class Rosbag2Writer:
         """Write one CDR message of topic at log_time_ns [ns]."""
         if self._failed:
             raise RecordingError(f'{self.mcap_path}: an earlier write failed')
-        entry = self._span.topics[topic]
+        span = self._span
+        entry = span.topics[topic]
         try:
-            self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=data,
-                                     publish_time=log_time_ns, sequence=entry.count)
+            if self._append is not None:
+                self._append.add(entry.channel_id, log_time_ns, data, entry.count)
+            else:
+                self._writer.add_message(entry.channel_id, log_time=log_time_ns, data=data,
+                                         publish_time=log_time_ns, sequence=entry.count)
         except OSError as err:
             raise self._error(err) from err
         entry.count += 1
-        span = self._span
         if span.start_ns is None:
             span.start_ns = log_time_ns
-        span.end_ns = max(span.end_ns, log_time_ns)
+        if log_time_ns > span.end_ns:
+            span.end_ns = log_time_ns
         span.count += 1
 
     def flush(self) -> None:

@@ -13,8 +13,9 @@ is the float64 of the bag rounded to nearest float32 (the bag stays the exact re
 
 from __future__ import annotations
 
+from operator import attrgetter
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import pyarrow as pa
 
@@ -114,6 +115,19 @@ def ecu_states_spec(clients: Iterable[str]) -> TableSpec:
                      _TICK_KEY + tuple(columns))
 
 
+_WORLD_ROW = attrgetter(*(n for n, _ in _WORLD_F64), 'lead_present', *(n for n, _ in _LEAD_F64))
+_ACTOR_ROW = attrgetter('id', *(n for n, _ in _ACTOR_F64), 'lane_index')
+_SENSOR_ROW = attrgetter(*(n for n, _ in _SENSOR_F32), 'lidar_return_count')
+_TARGET_ROW = attrgetter(*(n for n, _ in _TARGET_F32))
+
+
+def _row_getter(names: list[str]) -> Callable[[Any], tuple[Any, ...]]:
+    """attrgetter that always returns a tuple (attrgetter of one name returns the value)."""
+    if len(names) == 1:
+        return lambda obj: (getattr(obj, names[0]),)
+    return attrgetter(*names)
+
+
 class RunTables:
     """All Parquet tables of one run, fed tick by tick."""
 
@@ -123,6 +137,7 @@ class RunTables:
         names = sorted(clients)
         specs = [CAN_FRAMES, FRAME_LABELS, GROUND_TRUTH, GROUND_TRUTH_ACTORS]
         self._ecus = [e for e in names if e in ECU_FIELDS]
+        self._ecu_rows = [(e, _row_getter([n for n, _, _ in ECU_FIELDS[e]])) for e in self._ecus]
         if self._ecus:
             specs.append(ecu_states_spec(self._ecus))
         if 'sensor' in names:
@@ -139,38 +154,35 @@ class RunTables:
                  frames: Iterable[Any]) -> None:
         """Append tick k's rows to every table: ground truth, perceived, ECU states, frames."""
         t = self.tables
-        t['ground_truth'].append((tick, time_ns,
-                                  *(float(getattr(world, n)) for n, _ in _WORLD_F64),
-                                  bool(world.lead_present),
-                                  *(float(getattr(world, n)) for n, _ in _LEAD_F64)))
-        actors = t['ground_truth_actors']
-        for a in world.actors:
-            actors.append((tick, time_ns, int(a.id), float(a.x_m), float(a.y_m),
-                           float(a.speed_mps), float(a.heading_rad), float(a.length_m),
-                           int(a.lane_index)))
-        for f in frames:
-            key = (self._frame_index, tick, int(f.bus_time_ns))
-            data = bytes(f.data)
-            t['can_frames'].append(key + (int(f.tick), int(f.queued_time_ns),
-                                          int(f.arbitration_id), bool(f.is_extended_id),
-                                          len(data), data))
-            t['frame_labels'].append(key + (str(f.sender),))
-            self._frame_index += 1
+        # attrgetter: one C call per row; pyarrow converts each value to the column's type.
+        t['ground_truth'].append((tick, time_ns) + _WORLD_ROW(world))
+        if world.actors:
+            t['ground_truth_actors'].extend([(tick, time_ns) + _ACTOR_ROW(a)
+                                             for a in world.actors])
+        frames = frames if isinstance(frames, (tuple, list)) else tuple(frames)
+        if frames:
+            first = self._frame_index
+            self._frame_index += len(frames)
+            keys = [(first + k, tick, int(f.bus_time_ns)) for k, f in enumerate(frames)]
+            payloads = [bytes(f.data) for f in frames]
+            t['can_frames'].extend([
+                key + (int(f.tick), int(f.queued_time_ns), int(f.arbitration_id),
+                       bool(f.is_extended_id), len(data), data)
+                for key, f, data in zip(keys, frames, payloads, strict=True)])
+            t['frame_labels'].extend([key + (str(f.sender),)
+                                      for key, f in zip(keys, frames, strict=True)])
         if self._ecus:
-            row: list[Any] = [tick, time_ns]
-            for ecu in self._ecus:
-                state = states[ecu]
-                row += [getattr(state, n) for n, _, _ in ECU_FIELDS[ecu]]
-            t['ecu_states'].append(tuple(row))
+            row: tuple[Any, ...] = (tick, time_ns)
+            for ecu, fields in self._ecu_rows:
+                row += fields(states[ecu])
+            t['ecu_states'].append(row)
         sensor = states.get('sensor')
         if sensor is not None and 'perceived' in t:
             targets = sensor.radar_targets
-            t['perceived'].append((tick, time_ns,
-                                   *(float(getattr(sensor, n)) for n, _ in _SENSOR_F32),
-                                   int(sensor.lidar_return_count), len(targets)))
-            for i, r in enumerate(targets):
-                t['perceived_radar_targets'].append(
-                    (tick, time_ns, i, *(float(getattr(r, n)) for n, _ in _TARGET_F32)))
+            t['perceived'].append((tick, time_ns) + _SENSOR_ROW(sensor) + (len(targets),))
+            if targets:
+                t['perceived_radar_targets'].extend([(tick, time_ns, i) + _TARGET_ROW(r)
+                                                     for i, r in enumerate(targets)])
         ids = states.get('ids')
         if ids is not None and 'ids_alerts' in t:
             for i, a in enumerate(ids.alerts):

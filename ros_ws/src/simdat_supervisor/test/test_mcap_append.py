@@ -1,0 +1,68 @@
+"""MessageAppender writes the bytes of mcap's own ``Writer.add_message``, chunk for chunk."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from mcap.reader import make_reader
+
+from simdat_supervisor.recording.mcap_append import MessageAppender
+from simdat_supervisor.recording.rosbag2_writer import (
+    CHUNK_SIZE_BYTES,
+    MCAP_LIBRARY,
+    pinned_mcap_writer,
+)
+
+
+def _messages(seed: int, count: int) -> list[tuple[int, int, bytes, int]]:
+    """(channel, log time [ns], data, sequence): sizes from 0 bytes to over a chunk, times
+    that step back now and then (frames of a tick precede its /clock)."""
+    rng = np.random.default_rng(seed)
+    out, seq, t = [], [0, 0, 0], 1_000
+    for k in range(count):
+        channel = int(rng.integers(0, 3))
+        size = int(rng.choice([0, 1, 13, 200, 4000, CHUNK_SIZE_BYTES + 7], p=[
+            0.05, 0.2, 0.4, 0.25, 0.099, 0.001]))
+        t += int(rng.integers(-3_000, 20_000))
+        out.append((channel, max(0, t), rng.bytes(size), seq[channel]))
+        seq[channel] += 1
+        if k % 97 == 0:
+            out.append((channel, max(0, t), b'', seq[channel]))
+            seq[channel] += 1
+    return out
+
+
+def _write(messages: list[tuple[int, int, bytes, int]], fast: bool) -> bytes:
+    stream = io.BytesIO()
+    writer = pinned_mcap_writer(stream)
+    writer.start(profile='ros2', library=MCAP_LIBRARY)
+    schema = writer.register_schema('t/msg/T', 'ros2msg', b'uint8[] data')
+    channels = [writer.register_channel(f'/c{k}', 'cdr', schema, {'k': str(k)})
+                for k in range(3)]
+    appender = MessageAppender.for_writer(writer, CHUNK_SIZE_BYTES) if fast else None
+    assert (appender is not None) == fast
+    for k, (channel, time_ns, data, sequence) in enumerate(messages):
+        if appender is not None:
+            appender.add(channels[channel], time_ns, data, sequence)
+        else:
+            writer.add_message(channels[channel], log_time=time_ns, data=data,
+                               publish_time=time_ns, sequence=sequence)
+        if k % 400 == 399:
+            writer.flush()   # what Rosbag2Writer.end_tick does every CHUNK_TICKS ticks
+    writer.finish()
+    return stream.getvalue()
+
+
+def test_appender_bytes_equal_add_message_across_chunks() -> None:
+    messages = _messages(3, 6000)
+    fast, reference = _write(messages, True), _write(messages, False)
+    assert fast == reference
+    summary = make_reader(io.BytesIO(fast)).get_summary()
+    assert summary is not None and len(summary.chunk_indexes) > 5
+    assert summary.statistics is not None
+    assert summary.statistics.message_count == len(messages)
+
+
+def test_appender_on_an_empty_file_equals_add_message() -> None:
+    assert _write([], True) == _write([], False)
