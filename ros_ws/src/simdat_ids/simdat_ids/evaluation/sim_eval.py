@@ -122,25 +122,50 @@ def _frame_finder(time_ns: np.ndarray, arbitration_id: np.ndarray
                   ) -> Callable[[int, int], int | None]:
     """index(bus time [ns], id) -> the last frame with both, or None.
 
-    Sorted columns and binary search instead of a dict of ~900 000 tuples (a 30-min run):
-    the same answers at a few MB instead of ~180 MB.
+    Binary search instead of a dict of ~900 000 tuples (a 30-min run). Frames in bus order
+    have nondecreasing times, so the columns are searched in place (no sorted copies, which
+    were ~30 MB at the end of a 30-min run, issue 14); other orders are sorted first.
     """
     t = time_ns.astype(np.int64, copy=False)
-    ids = arbitration_id.astype(np.int64)
-    order = np.lexsort((np.arange(len(t)), ids, t))
-    t_sorted, ids_sorted = t[order], ids[order]
+    ids = arbitration_id
+    order: np.ndarray | None = None
+    if len(t) > 1 and bool((t[1:] < t[:-1]).any()):
+        order = np.lexsort((np.arange(len(t)), ids, t))
+        t, ids = t[order], ids[order]
 
     def find(bus_time_ns: int, can_id: int) -> int | None:
-        lo = int(np.searchsorted(t_sorted, bus_time_ns, 'left'))
-        hi = int(np.searchsorted(t_sorted, bus_time_ns, 'right'))
+        lo = int(np.searchsorted(t, bus_time_ns, 'left'))
+        hi = int(np.searchsorted(t, bus_time_ns, 'right'))
         if lo == hi:
             return None
-        same_time = ids_sorted[lo:hi]
-        first = int(np.searchsorted(same_time, can_id, 'left'))
-        last = int(np.searchsorted(same_time, can_id, 'right'))
-        return int(order[lo + last - 1]) if last > first else None
+        same = np.flatnonzero(ids[lo:hi] == can_id)
+        if not len(same):
+            return None
+        if order is None:
+            return lo + int(same[-1])   # the last of equal times and id: bus order
+        return int(order[lo + int(same[-1])])   # sorted by index within equal (time, id)
 
     return find
+
+
+def _frame_attacks(run: SimRun) -> np.ndarray:
+    """Per frame, the attacker's ``attack`` in the tick the frame was queued (0: none).
+
+    Vectorised (a 30-min run has ~900 000 frames: a list of Python ints per frame was ~45 MB
+    at the run's end); a tick recorded twice takes its last state, as a dict would.
+    """
+    n = len(run.frame_tick)
+    if not run.attack_states or not n:
+        return np.zeros(n, np.int64)
+    ticks = np.fromiter((s.tick for s in run.attack_states), np.int64, len(run.attack_states))
+    codes = np.fromiter((s.attack for s in run.attack_states), np.int64,
+                        len(run.attack_states))
+    order = np.argsort(ticks, kind='stable')
+    ticks, codes = ticks[order], codes[order]
+    last = np.append(ticks[1:] != ticks[:-1], True)   # the last state of each tick
+    ticks, codes = ticks[last], codes[last]
+    at = np.minimum(np.searchsorted(ticks, run.frame_tick), len(ticks) - 1)
+    return np.where(ticks[at] == run.frame_tick, codes[at], 0)
 
 
 def summarize(run: SimRun, alerts: tuple[IdsAlert, ...], source: str,
@@ -162,9 +187,7 @@ def summarize(run: SimRun, alerts: tuple[IdsAlert, ...], source: str,
             frame_alerts.append(a)
     label = run.sender == 'attacker'
     scored = np.ones(n, bool) if scored_until_ns is None else frames.time_ns < scored_until_ns
-    state_of = {s.tick: s.attack for s in run.attack_states}
-    frame_attack = np.array([state_of.get(int(t), 0) for t in run.frame_tick.tolist()],
-                            np.int64) if n else np.zeros(0, np.int64)
+    frame_attack = _frame_attacks(run)
     windows = attack_windows(run)
     names = {w.attack for w in windows}
     scores: dict[str, tuple[Score, ...]] = {}

@@ -150,10 +150,12 @@ def read_run(path: str | Path) -> SimRun:
             raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
         finally:
             stream.close()
-    frames = FrameBatch.from_arrays(
+    # The columns as they are (views of the typed buffers, no copies: issue 14's end-of-run
+    # peak); FrameBatch's own layout: int64 times, uint32 ids, uint8 DLCs, n x 8 payloads.
+    frames = FrameBatch(
         np.frombuffer(times, np.int64), np.frombuffer(ids, np.uint32),
-        np.frombuffer(bytes(payloads), np.uint8).reshape(-1, 8),
-        np.frombuffer(ext, np.uint8).astype(bool), np.frombuffer(dlcs, np.uint8))
+        np.frombuffer(dlcs, np.uint8), np.frombuffer(payloads, np.uint8).reshape(-1, 8),
+        np.frombuffer(ext, np.uint8).view(bool))
     return SimRun(path, seed, period, ticks, _scenario_name(doc), clients, frames,
-                  np.array(senders, dtype=object), np.frombuffer(frame_ticks, np.int64).copy(),
+                  np.array(senders, dtype=object), np.frombuffer(frame_ticks, np.int64),
                   tuple(ids_states), tuple(attack_states), digest.hexdigest())

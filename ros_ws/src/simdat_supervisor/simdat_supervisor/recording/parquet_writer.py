@@ -8,10 +8,12 @@ statistics on, format 2.6, data page v1, no page index); pyarrow writes its own 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -24,6 +26,51 @@ PARQUET_OPTIONS: dict[str, Any] = {
     'data_page_size': 1 << 20, 'write_batch_size': 1024, 'use_byte_stream_split': False,
     'use_compliant_nested_type': True,
 }
+
+
+_NUMPY_TYPES: dict[pa.DataType, type[np.generic]] = {
+    pa.uint64(): np.uint64, pa.int64(): np.int64, pa.uint32(): np.uint32, pa.int32(): np.int32,
+    pa.uint16(): np.uint16, pa.int16(): np.int16, pa.uint8(): np.uint8, pa.int8(): np.int8,
+    pa.float64(): np.float64, pa.float32(): np.float32}
+_OFFSET_MAX = 2 ** 31 - 1   # binary / string columns have int32 offsets
+# Python types np.fromiter converts exactly as pa.array does: (integer columns (not bool: Arrow
+# refuses it there), float columns). Anything else (None, str, a float in an integer column)
+# takes pa.array, with what it does with them.
+_NUMBERS: tuple[tuple[type, ...], tuple[type, ...]] = (
+    (int, np.integer), (float, int, np.floating, np.integer))
+
+
+def column_array(values: Sequence[Any], kind: pa.DataType) -> pa.Array:
+    """The Arrow array of one column of Python values, built from buffers.
+
+    ``pa.array`` asks pyarrow's pandas shim whether the input is a pandas object, and that
+    imports pandas: ~50 MiB of resident memory at a run's first row group (issue 14). This
+    builds the same array (same values, no validity bitmap: every column is non-nullable)
+    from numpy buffers: numbers through ``np.fromiter`` (a value the type cannot hold raises
+    as ``pa.array`` would; a float32 column rounds each float64 to nearest, as Arrow does),
+    booleans bit-packed LSB first, binary and UTF-8 string columns as int32 offsets + data.
+    A column type not listed here, or a value of another Python type than the column's
+    (None, a str in a number column...), goes through ``pa.array`` with its checks.
+    """
+    n = len(values)
+    dtype = _NUMPY_TYPES.get(kind)
+    python_types = set(map(type, values))
+    floating = dtype is not None and np.issubdtype(dtype, np.floating)
+    if dtype is not None and all(issubclass(t, _NUMBERS[floating]) and (floating or t is not bool)
+                                 for t in python_types):
+        return pa.Array.from_buffers(kind, n, [None, pa.py_buffer(np.fromiter(values, dtype, n))])
+    if kind == pa.bool_() and python_types <= {bool, np.bool_}:
+        bits = np.packbits(np.fromiter(values, np.bool_, n), bitorder='little')
+        return pa.Array.from_buffers(kind, n, [None, pa.py_buffer(bits)])
+    if ((kind == pa.string() and python_types <= {str})
+            or (kind == pa.binary() and python_types <= {bytes})):
+        items = [v.encode() for v in values] if kind == pa.string() else [bytes(v) for v in values]
+        offsets = np.zeros(n + 1, np.int64)
+        np.cumsum(np.fromiter(map(len, items), np.int64, n), out=offsets[1:])
+        if offsets[-1] <= _OFFSET_MAX:
+            return pa.Array.from_buffers(kind, n, [None, pa.py_buffer(offsets.astype(np.int32)),
+                                                   pa.py_buffer(b''.join(items))])
+    return pa.array(values, type=kind)
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,13 +141,15 @@ class ParquetTable:
         if not self._pending:
             return
         columns = list(zip(*self._pending, strict=True))
-        arrays = [pa.array(values, type=c.type)
-                  for values, c in zip(columns, self.spec.columns, strict=True)]
         try:
+            arrays = [column_array(values, c.type)
+                      for values, c in zip(columns, self.spec.columns, strict=True)]
             self._writer.write_table(pa.Table.from_arrays(arrays, schema=self._schema),
                                      row_group_size=len(self._pending))
         except (OSError, pa.ArrowException) as err:
             raise RecordingError(f'{self.path}: cannot write: {err}') from err
+        except (TypeError, ValueError, OverflowError) as err:   # a value its column cannot hold
+            raise RecordingError(f'{self.path}: cannot write a row: {err}') from err
         self.rows += len(self._pending)
         self._pending = []
 
