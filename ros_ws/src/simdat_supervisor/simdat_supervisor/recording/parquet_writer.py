@@ -58,7 +58,9 @@ def column_array(values: Sequence[Any], kind: pa.DataType) -> pa.Array:
     floating = dtype is not None and np.issubdtype(dtype, np.floating)
     if dtype is not None and all(issubclass(t, _NUMBERS[floating]) and (floating or t is not bool)
                                  for t in python_types):
-        return pa.Array.from_buffers(kind, n, [None, pa.py_buffer(np.fromiter(values, dtype, n))])
+        with np.errstate(over='ignore'):   # a float32 column: beyond its range is inf, silently
+            column = np.fromiter(values, dtype, n)
+        return pa.Array.from_buffers(kind, n, [None, pa.py_buffer(column)])
     if kind == pa.bool_() and python_types <= {bool, np.bool_}:
         bits = np.packbits(np.fromiter(values, np.bool_, n), bitorder='little')
         return pa.Array.from_buffers(kind, n, [None, pa.py_buffer(bits)])
