@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from common import shared_data
 
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.evaluation.log_reader import read_log
@@ -33,7 +34,7 @@ from simdat_ids.identify.identification import identify
 from simdat_ids.identify.roles import roles_from_dbc
 
 ROOT = Path(__file__).resolve().parents[1]
-ROAD = ROOT.parent / 'shared/data/road'
+ROAD = shared_data('road')
 VEHICLE = ROOT / 'ros_ws/src/simdat_vehicle/simdat_vehicle'
 DBC = VEHICLE / 'dbc/toyota_new_mc_pt.dbc'
 TOYOTA_IDS = (452, 170, 180, 705, 956, 548)

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from common import shared_data
 
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.model import Model, calibrate
@@ -28,13 +29,6 @@ from simdat_ids.evaluation.scoring import road_attack
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config'
 REPEATS = 5
-
-
-def _road() -> Path:
-    for parent in (ROOT, *ROOT.parents):
-        if (parent / '..' / 'shared' / 'data' / 'road' / 'metadata.json').is_file():
-            return parent / '..' / 'shared' / 'data' / 'road'
-    return ROOT / '..' / 'shared' / 'data' / 'road'
 
 
 def measure_all(road: Path) -> dict[str, dict[str, Any]]:
@@ -68,7 +62,7 @@ def measure_all(road: Path) -> dict[str, dict[str, Any]]:
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    road = _road()
+    road = shared_data('road')
     if not (road / 'metadata.json').exists():
         print(f'ROAD data not found at {road}; nothing to measure')
         return 0

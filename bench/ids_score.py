@@ -20,6 +20,8 @@ from contextlib import redirect_stdout
 from io import StringIO
 from pathlib import Path
 
+from common import shared_data
+
 from simdat_ids.cli import main as ids_main
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.model import Model
@@ -30,13 +32,6 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config'
 
 
-def _road() -> Path:
-    for parent in Path(__file__).resolve().parents:
-        if (parent.parent / 'shared' / 'data' / 'road' / 'metadata.json').exists():
-            return parent.parent / 'shared' / 'data' / 'road'
-    return ROOT.parent / 'shared' / 'data' / 'road'
-
-
 def _score(argv: list[str]) -> dict:
     buffer = StringIO()
     with redirect_stdout(buffer):
@@ -45,7 +40,7 @@ def _score(argv: list[str]) -> dict:
 
 
 def main() -> int:
-    road = _road()
+    road = shared_data('road')
     if not (road / 'metadata.json').exists():
         print(f'ROAD data not found at {road}')
         return 1

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from common import shared_data
 
 from simdat_ids.detection.detector import Detector, StreamingDetector
 from simdat_ids.detection.frames import FrameBatch
@@ -49,13 +50,6 @@ from simdat_vehicle.protocol.step import StepRequest, StepResult
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config'
 TICK_NS = 20_000_000
-
-
-def _road() -> Path:
-    for parent in (ROOT, *ROOT.parents):
-        if (parent / '..' / 'shared' / 'data' / 'road' / 'metadata.json').is_file():
-            return parent / '..' / 'shared' / 'data' / 'road'
-    return ROOT / '..' / 'shared' / 'data' / 'road'
 
 
 class _Tap:
@@ -199,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     detector, ticks = sim_ticks(args.scenario)
     workloads.append((f'sim:{args.scenario.stem}', detector, ticks))
     breakdown = rule_breakdown(detector, ticks) if args.rules else {}
-    road = _road()
+    road = shared_data('road')
     if (road / 'metadata.json').is_file():
         road_detector = Detector(load_profile(CONFIG / 'road_profile.yaml'),
                                  Model.load(CONFIG / 'road_model.json'))

@@ -7,8 +7,9 @@ Axes:
   flooding attacker ECU (low-priority id 0x7FF, from tick 0). The 4x / 16x rows have the
   attacker as a 6th client. At 500 kbit/s the bus carries ~90 8-byte frames per 20 ms tick, so
   16x saturates it: the delivered frames per tick are printed next to the offered ones;
-- client nodes: 5, 8, 12 with extra ECU nodes is NOT measured: the run has no way yet to add
-  extra ECU client nodes (see the issue-14 note).
+- client nodes: 5, 8, 12 on short_kinematic: the 5 default clients plus 0, 3 or 7 extra load
+  ECUs (``ecu_<x>``, can/ecu_client: each a node process in lockstep that queues one frame of
+  each of the vehicle's 8 scheduled DBC messages per tick, on the vehicle's own ids).
 
 Lockstep rows run the real graph (one process per node) through bench/lockstep.py's own
 measurement function (perf-loop's), so the two benches measure the same thing.
@@ -44,6 +45,7 @@ DEFAULT = ROOT / 'ros_ws/src/simdat_vehicle/simdat_vehicle/config/default_scenar
 SHORT = ROOT / 'tests/scenarios/short_kinematic.yaml'
 VEHICLES = (5, 10, 20, 50)
 BUS_LOAD = (1, 4, 16)
+CLIENT_NODES = (5, 8, 12)
 
 
 def _lockstep_function() -> Callable[[RunConfig, int], dict[str, Any] | None]:
@@ -64,15 +66,18 @@ def _write(folder: Path, name: str, doc: dict[str, Any]) -> Path:
     return path
 
 
-def scenarios(folder: Path, duration_s: float) -> list[tuple[str, str, Path]]:
-    """(axis, point, scenario file) of every row."""
+Row = tuple[str, str, Path, tuple[str, ...] | None]
+
+
+def scenarios(folder: Path, duration_s: float) -> list[Row]:
+    """(axis, point, scenario file, clients or None for the scenario's) of every row."""
     rows = []
     base = yaml.safe_load(DEFAULT.read_text())
     for total in VEHICLES:
         doc = {**base, 'name': f'scaling_vehicles_{total}', 'duration_s': duration_s,
                'events': [],
                'environment': {**base['environment'], 'vehicles_count': total - 2}}
-        rows.append(('vehicles', str(total), _write(folder, doc['name'], doc)))
+        rows.append(('vehicles', str(total), _write(folder, doc['name'], doc), None))
     short = yaml.safe_load(SHORT.read_text())
     base_frames = _frames_per_tick(folder, _write(folder, 'scaling_bus_1', {
         **short, 'name': 'scaling_bus_1', 'duration_s': duration_s}))
@@ -83,7 +88,13 @@ def scenarios(folder: Path, duration_s: float) -> list[tuple[str, str, Path]]:
             doc['attacks'] = [{'type': 'flooding', 'start_tick': 0,
                                'duration_ticks': round(duration_s / 0.02) - 1, 'id': 0x7FF,
                                'frames_per_tick': extra}]
-        rows.append(('bus load', f'{load}x', _write(folder, doc['name'], doc)))
+        rows.append(('bus load', f'{load}x', _write(folder, doc['name'], doc), None))
+    short_run = _write(folder, 'scaling_clients', {**short, 'name': 'scaling_clients',
+                                                   'duration_s': duration_s})
+    base_clients = default_clients(load_scenario(short_run))
+    for total in CLIENT_NODES:
+        extra = tuple(f'ecu_{k}' for k in range(1, total - len(base_clients) + 1))
+        rows.append(('clients', str(total), short_run, base_clients + extra))
     return rows
 
 
@@ -92,9 +103,9 @@ def _frames_per_tick(folder: Path, scenario: Path) -> float:
     return summary['frames'] / summary['ticks']
 
 
-def _config(scenario: Path, out: Path) -> RunConfig:
+def _config(scenario: Path, out: Path, clients: tuple[str, ...] | None = None) -> RunConfig:
     return RunConfig(scenario_path=scenario, output_dir=out,
-                     clients=default_clients(load_scenario(scenario)),
+                     clients=clients or default_clients(load_scenario(scenario)),
                      stall_timeout_s=120.0, stall_policy='abort').validated()
 
 
@@ -103,8 +114,9 @@ def _frames(run_dir: Path) -> int:
     return int(manifest['table_rows'].get('can_frames', 0))
 
 
-def _inprocess(scenario: Path, out: Path) -> dict[str, Any]:
-    config = _config(scenario, out)
+def _inprocess(scenario: Path, out: Path,
+               clients: tuple[str, ...] | None = None) -> dict[str, Any]:
+    config = _config(scenario, out, clients)
     summary = run_inprocess(dataclasses.replace(config, mode='inprocess'))
     summary['frames'] = _frames(Path(summary['run_dir']))
     summary['clients'] = len(config.clients)
@@ -117,19 +129,24 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--no-lockstep', action='store_true', help='in-process rows only')
     parser.add_argument('--json', action='store_true', help='also print one JSON line')
     parser.add_argument('--out', type=Path, default=None, help='PNG of the curves')
+    parser.add_argument('--axes', nargs='*', default=None,
+                        choices=('vehicles', 'bus_load', 'clients'),
+                        help='only these axes (default: all three)')
     args = parser.parse_args(argv)
     work = Path(tempfile.mkdtemp(prefix='simdat-scaling-'))
     lockstep = None if args.no_lockstep else _lockstep_function()
     results: list[dict[str, Any]] = []
     try:
-        for n, (axis, point, scenario) in enumerate(scenarios(work, args.duration)):
+        for n, (axis, point, scenario, clients) in enumerate(scenarios(work, args.duration)):
+            if args.axes and axis.replace(' ', '_') not in args.axes:
+                continue
             row: dict[str, Any] = {'axis': axis, 'point': point}
-            summary = _inprocess(scenario, work / f'in-{n}')
+            summary = _inprocess(scenario, work / f'in-{n}', clients)
             row['clients'] = summary['clients']
             row['frames_per_tick'] = summary['frames'] / summary['ticks']
             row['inprocess_ms'] = 1e3 * summary['wall_s'] / summary['ticks']
             if lockstep is not None:
-                graph = lockstep(_config(scenario, work / f'ls-{n}'), 180 + n)
+                graph = lockstep(_config(scenario, work / f'ls-{n}', clients), 180 + n)
                 if graph is not None:
                     row['lockstep_ms'] = 1e3 * graph['wall_s'] / graph['ticks']
             results.append(row)
@@ -145,7 +162,6 @@ def main(argv: list[str] | None = None) -> None:
         lock_cols = (f'{lock:16.2f} {20.0 / lock:6.2f}' if lock else f'{"-":>16s} {"-":>6s}')
         print(f'{r["axis"]:>9s} {r["point"]:>6s} {r["clients"]:7d} {r["frames_per_tick"]:11.1f} '
               f'{r["inprocess_ms"]:18.2f} {20.0 / r["inprocess_ms"]:6.2f} {lock_cols}')
-    print('client nodes 5 / 8 / 12 (extra ECU nodes): not measured (no extra-ECU clients yet)')
     if args.out is not None:
         draw(results, args.out)
         print(f'figure: {args.out}')
@@ -161,9 +177,14 @@ def draw(results: list[dict[str, Any]], out: Path) -> None:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=100)
-    for ax, axis, xlabel in ((axes[0], 'vehicles', 'vehicles on the road'),
-                             (axes[1], 'bus load', 'frames per tick offered (x short_kinematic)')):
+    panels = [(axis, xlabel) for axis, xlabel in (
+        ('vehicles', 'vehicles on the road'),
+        ('bus load', 'frames per tick offered (x short_kinematic)'),
+        ('clients', 'client nodes (5 default + extra ECUs)'))
+        if any(r['axis'] == axis for r in results)]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 3.6), dpi=100,
+                             squeeze=False)
+    for ax, (axis, xlabel) in zip(axes[0], panels, strict=True):
         rows = [r for r in results if r['axis'] == axis]
         x = [float(r['point'].rstrip('x')) for r in rows]
         ax.plot(x, [r['inprocess_ms'] for r in rows], 'o-', label='in-process')

@@ -23,6 +23,7 @@ setup(
         'console_scripts': [
             'supervisor = simdat_supervisor.ros.supervisor_node:main',
             'bus = simdat_supervisor.ros.bus_node:main',
+            'ecu = simdat_supervisor.ros.ecu_node:main',
             'simdat = simdat_supervisor.cli:main',
         ],
     },

@@ -6,6 +6,10 @@ the IDS step protocol (``simdat_msgs/srv/IdsStep`` on ``/simdat/<name>/step``, s
 scenario's plug-in detectors (``ids.detector``), served by ``ros2 run simdat_ids ids -p
 detector:=<name>`` (and built in-process); any other node serving that service may join a
 lockstep graph under such a name (README, "Bring your own IDS").
+
+Any name ``ecu_<x>`` is an extra load ECU (``can/ecu_client``, ``ros2 run simdat_supervisor ecu
+-p ecu_name:=ecu_<x>``): it queues one frame of each of the vehicle's scheduled DBC messages
+per tick, for growth measurements with more client nodes (bench/scaling.py).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from simdat_ids.attacks.attacker_client import AttackerClient, AttackState
 from simdat_ids.detection.ids_client import IdsClient, detector_clients
 from simdat_ids.detection.ids_state import IdsState
 from simdat_supervisor.can.bus_client import BusClient, BusState
+from simdat_supervisor.can.ecu_client import ECU_CLIENT_NAME, EcuClient, EcuState
 from simdat_supervisor.errors import ConfigError
 from simdat_vehicle.brake.ecu import BrakeEcu
 from simdat_vehicle.ecu_states import BrakeState, PowertrainState, SensorState
@@ -93,11 +98,21 @@ def ids_client_spec(name: str) -> ClientSpec:
                       functools.partial(IdsClient, detector=name))
 
 
+def ecu_client_spec(name: str) -> ClientSpec:
+    """The spec of an extra load ECU client ``name`` (ecu_<x>)."""
+    return ClientSpec(name, 'simdat_supervisor', 'ecu', 'simdat_msgs/srv/EcuStep',
+                      'simdat_msgs/msg/EcuState', EcuState,
+                      functools.partial(EcuClient, ecu_name=name), EcuClient.rx_ids)
+
+
 def client_spec(name: str) -> ClientSpec | None:
-    """A registered client's spec, an IDS-protocol client's, or None for an unknown name."""
+    """A registered client's spec, an IDS-protocol client's, an extra ECU's, or None for an
+    unknown name."""
     if name in CLIENTS:
         return CLIENTS[name]
-    return ids_client_spec(name) if IDS_CLIENT_NAME.match(name) else None
+    if IDS_CLIENT_NAME.match(name):
+        return ids_client_spec(name)
+    return ecu_client_spec(name) if ECU_CLIENT_NAME.match(name) else None
 
 
 def outside_clients(names: Iterable[str], scenario: ScenarioConfig) -> tuple[str, ...]:
@@ -113,8 +128,8 @@ def client_specs(names: tuple[str, ...] | list[str]) -> tuple[ClientSpec, ...]:
     unknown = sorted(n for n in set(names) if client_spec(n) is None)
     if unknown:
         raise ConfigError(f'clients: unknown client {unknown[0]!r} '
-                          f'(known: {", ".join(sorted(CLIENTS))}, or an IDS client ids_<x> / '
-                          '<x>_ids)')
+                          f'(known: {", ".join(sorted(CLIENTS))}, an IDS client ids_<x> / '
+                          '<x>_ids, or an extra ECU ecu_<x>)')
     if len(set(names)) != len(names):
         raise ConfigError('clients: a client is listed twice')
     if not names:

@@ -21,7 +21,12 @@ from typing import Any, Callable, Iterable, Mapping
 
 from simdat_supervisor.errors import EXIT_INTERRUPTED, ConfigError, SimdatError
 from simdat_supervisor.run import dds_shm
-from simdat_supervisor.run.clients import client_specs, outside_clients
+from simdat_supervisor.run.clients import (
+    CLIENTS,
+    IDS_CLIENT_NAME,
+    client_specs,
+    outside_clients,
+)
 from simdat_supervisor.run.session import RunConfig, client_params
 from simdat_vehicle.scenario.config import load_scenario
 
@@ -158,7 +163,10 @@ class LockstepGraph:
         clients the scenario does not define) are not started: the supervisor waits for them."""
         specs = {s.name: s for s in client_specs(self.config.clients)}
         from_config = client_params(self.config)   # e.g. the bus node's interconnect
-        outside = outside_clients(specs, load_scenario(self.config.scenario_path))
+        # Only an unregistered IDS-protocol name can be an outside node: the scenario (its
+        # ids.detector plug-ins) is read again only then.
+        outside = (outside_clients(specs, load_scenario(self.config.scenario_path))
+                   if any(IDS_CLIENT_NAME.match(n) and n not in CLIENTS for n in specs) else ())
         for name in (names if names is not None else specs):
             if name in outside:
                 if self.log is not None:

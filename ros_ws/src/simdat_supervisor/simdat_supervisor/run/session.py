@@ -16,6 +16,7 @@ from simdat_ids.errors import IdsError
 from simdat_ids.scenario_parts import check_scenario_parts
 from simdat_supervisor.can.bits import no_stuff_bits
 from simdat_supervisor.can.bus_faults import FaultModel
+from simdat_supervisor.can.ecu_client import ECU_CLIENT_NAME
 from simdat_supervisor.can.forensic_bus import ForensicBus
 from simdat_supervisor.can.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE, parse_can_options
 from simdat_supervisor.errors import ConfigError, RecordingError
@@ -104,6 +105,8 @@ def client_params(config: RunConfig) -> dict[str, dict[str, Any]]:
     for name in config.clients:  # a plug-in detector's client: the ids node serving it
         if name not in CLIENTS and IDS_CLIENT_NAME.match(name):
             params[name] = {'detector': name}
+        elif ECU_CLIENT_NAME.match(name):  # an extra ECU: the ecu node under that name
+            params[name] = {'ecu_name': name}
     return params
 
 
@@ -181,7 +184,8 @@ def make_bus(config: RunConfig, scenario: ScenarioConfig) -> tuple[
     A fault model exists only when the scenario asks for bit errors or a bus-off attack, so
     every other recording keeps its bytes.
     """
-    schedule = bus_off_schedule(parse_attacks(scenario.attacks))
+    # Without attacks there is nothing to parse (parse_attacks would load a DBC for nothing).
+    schedule = bus_off_schedule(parse_attacks(scenario.attacks)) if scenario.attacks else ()
     ber = scenario.bus.bit_error_rate
     faults = FaultModel(bit_error_rate=ber, seed=config.seed) if ber > 0 or schedule else None
     return ForensicBus(config.bitrate_bps, faults), schedule

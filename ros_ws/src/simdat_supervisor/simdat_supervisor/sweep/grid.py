@@ -29,10 +29,11 @@ import itertools
 import json
 import logging
 import math
+import os
 import shutil
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Literal, Sequence, TextIO, TypeVar
 
@@ -94,20 +95,30 @@ class SweepPlan:
 
 @dataclass(frozen=True)
 class PointResult:
-    """One finished point: run id, recording hash and its manifest."""
+    """One finished point: run id, recording hash and its manifest; what it cost.
+
+    The costs are for benchmarks only (bench/sweep.py), never part of a recording: ``cpu_s``
+    the task's process CPU time [s], ``worker_cpu_s`` the CPU time its worker process had
+    spent before the task began [s] (start-up and earlier tasks), ``worker`` its process id.
+    """
     run_id: str
     recording_sha256: str
     streams: dict[str, str]
     wall_s: float
+    cpu_s: float = 0.0
+    worker_cpu_s: float = 0.0
+    worker: int = 0
 
 
 @dataclass(frozen=True)
 class SweepReport:
-    """What a sweep did: output folder, runs done and failed, wall time [s]."""
+    """What a sweep did: output folder, runs done and failed, wall time [s], and the finished
+    points' results (with their costs) by run id."""
     out_dir: Path
     done: tuple[str, ...]
     failed: dict[str, str]     # run id -> one-line error (after the retry)
     wall_s: float
+    results: dict[str, PointResult] = field(default_factory=dict)
 
     @property
     def runs_per_minute(self) -> float:
@@ -253,6 +264,7 @@ def plan_points(plan: SweepPlan, out_dir: Path) -> list[SweepPoint]:
 def run_point(point: SweepPoint, out_dir: str) -> PointResult:
     """The task: one run, its tables into the partitioned dataset, its manifest collected."""
     from simdat_supervisor.experiments.recorded_run import record
+    worker_cpu_s = time.process_time()
     out = Path(out_dir)
     run_dir = point.config.output_dir
     if run_dir.exists():  # a retry after a crash: the half-written folder is this task's own
@@ -267,7 +279,8 @@ def run_point(point: SweepPoint, out_dir: str) -> PointResult:
     manifests.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(run_dir / MANIFEST_NAME, manifests / f'{point.run_id}.json')
     return PointResult(point.run_id, recorded.recording_sha256, recorded.streams,
-                       recorded.wall_s)
+                       recorded.wall_s, time.process_time() - worker_cpu_s, worker_cpu_s,
+                       os.getpid())
 
 
 Task = Callable[[SweepPoint, str], PointResult]
@@ -296,7 +309,8 @@ def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
                                           label=f'sweep {plan.name}')
     _write_reports(out_dir, points, results, failed)
     done = tuple(p.run_id for p in points if p.run_id in results)
-    return SweepReport(out_dir, done, dict(sorted(failed.items())), wall_s)
+    return SweepReport(out_dir, done, dict(sorted(failed.items())), wall_s,
+                       dict(sorted(results.items())))
 
 
 R = TypeVar('R')
