@@ -13,14 +13,16 @@ a ratio below 2 can be told apart from runs that got slower when two ran at once
 
 Process CPU time, which a shared machine inflates far less than wall time, splits the sweep
 into what more workers shorten and what they do not (the serial part):
-- driver: the sweep's own process (planning the points, the Dask scheduler and client,
-  gathering the results);
+- driver: the sweep's own process: planning the points, starting and closing the cluster
+  (serial), and its Dask scheduler and client while the runs go on (a small tax that grows
+  with the wall time, so a loaded machine inflates it; reported apart);
 - worker start-up: CPU each worker process spent before its first task (interpreter, Dask,
   unpickling the task: the imports of the simulation stack). Every worker pays it, at once;
 - first-run warm-up: a worker's first run beyond the median of its later runs (caches and
   lazy imports filled by the first run);
 - runs: every run's CPU apart from that warm-up, the part that divides among the workers.
-The serial fraction is (driver + one worker's start-up + warm-up) / the 1-worker total, and
+The serial fraction is (driver's plan, start and close + one worker's start-up + warm-up) /
+the 1-worker total without the driver's waiting tax, and
 Amdahl's law with it predicts the 1 -> 2 ratio an idle 2-core machine would show.
 
     . tools/env.sh && python bench/sweep.py --json     (the command for an idle re-measurement)
@@ -69,7 +71,11 @@ def cpu_split(report: SweepReport, driver_s: float, children_s: float) -> dict[s
         warmup += max(0.0, cpus[0] - later)
         runs += sum(cpus) - max(0.0, cpus[0] - later)
     workers = len(by_worker)
-    return {'driver_cpu_s': driver_s, 'worker_startup_cpu_s': sum(startup) / max(workers, 1),
+    phases = report.driver_cpu
+    fixed = sum(phases.get(k, 0.0) for k in ('plan_cpu_s', 'start_cpu_s', 'close_cpu_s'))
+    return {'driver_cpu_s': driver_s, 'driver_fixed_cpu_s': fixed,
+            'driver_wait_cpu_s': phases.get('wait_cpu_s', 0.0),
+            'worker_startup_cpu_s': sum(startup) / max(workers, 1),
             'first_run_warmup_cpu_s': warmup / max(workers, 1), 'runs_cpu_s': runs,
             'workers_total_cpu_s': children_s}
 
@@ -108,13 +114,15 @@ def main(argv: list[str] | None = None) -> None:
             print(f'{workers} worker(s): 16 {args.mode} runs of {args.duration:g} s in '
                   f'{report.wall_s:6.1f} s = {report.runs_per_minute:6.1f} runs/min; runs '
                   f'{run_s:6.1f} s summed, {overhead_s:5.1f} s beyond sum / workers')
-            print(f'  CPU: driver {cpu["driver_cpu_s"]:.2f} s, start-up per worker '
+            print(f'  CPU: driver {cpu["driver_cpu_s"]:.2f} s (plan + start + close '
+                  f'{cpu["driver_fixed_cpu_s"]:.2f} s, waiting {cpu["driver_wait_cpu_s"]:.2f} s)'
+                  f', start-up per worker '
                   f'{cpu["worker_startup_cpu_s"]:.2f} s, first-run warm-up per worker '
                   f'{cpu["first_run_warmup_cpu_s"]:.2f} s, runs {cpu["runs_cpu_s"]:.2f} s; all '
                   f'worker processes {cpu["workers_total_cpu_s"]:.2f} s')
         ratio = rates[2] / rates[1]
         one = figures[1]
-        serial_s = (one['driver_cpu_s'] + one['worker_startup_cpu_s']
+        serial_s = (one['driver_fixed_cpu_s'] + one['worker_startup_cpu_s']
                     + one['first_run_warmup_cpu_s'])
         serial = serial_s / (serial_s + one['runs_cpu_s'])
         amdahl = 1.0 / (serial + (1.0 - serial) / 2.0)

@@ -112,13 +112,15 @@ class PointResult:
 
 @dataclass(frozen=True)
 class SweepReport:
-    """What a sweep did: output folder, runs done and failed, wall time [s], and the finished
-    points' results (with their costs) by run id."""
+    """What a sweep did: output folder, runs done and failed, wall time [s], the finished
+    points' results (with their costs) by run id, and the driver's CPU time by phase."""
     out_dir: Path
     done: tuple[str, ...]
     failed: dict[str, str]     # run id -> one-line error (after the retry)
     wall_s: float
     results: dict[str, PointResult] = field(default_factory=dict)
+    driver_cpu: dict[str, float] = field(default_factory=dict)
+    """This process's CPU time [s] by phase: plan, start, wait, close (benchmarks only)."""
 
     @property
     def runs_per_minute(self) -> float:
@@ -301,16 +303,18 @@ def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
         raise ConfigError(f'out: {out_dir} exists and is not empty (sweeps are never '
                           'overwritten)')
     out_dir = out_dir.resolve()
+    cpu = time.process_time()
     points = plan_points(plan, out_dir)
+    costs = {'plan_cpu_s': time.process_time() - cpu}
     # The sweep digest in the keys keeps two sweeps on one scheduler apart.
     digest = hashlib.sha256(repr(plan).encode()).hexdigest()[:12]
     results, failed, wall_s = run_on_dask(points, str(out_dir), f'{plan.name}-{digest}',
                                           scheduler, workers, task, stream,
-                                          label=f'sweep {plan.name}')
+                                          label=f'sweep {plan.name}', costs=costs)
     _write_reports(out_dir, points, results, failed)
     done = tuple(p.run_id for p in points if p.run_id in results)
     return SweepReport(out_dir, done, dict(sorted(failed.items())), wall_s,
-                       dict(sorted(results.items())))
+                       dict(sorted(results.items())), costs)
 
 
 R = TypeVar('R')
@@ -319,27 +323,42 @@ R = TypeVar('R')
 def run_on_dask(points: Sequence[SweepPoint], out_dir: str, key: str,
                 scheduler: str | None, workers: int,
                 task: Callable[[SweepPoint, str], R], stream: TextIO = sys.stderr,
-                label: str = 'sweep') -> tuple[dict[str, R], dict[str, str], float]:
+                label: str = 'sweep', costs: dict[str, float] | None = None,
+                ) -> tuple[dict[str, R], dict[str, str], float]:
     """``task(point, out_dir)`` for every point on Dask (a LocalCluster of ``workers``
     one-thread processes unless ``scheduler``), each retried once; progress on ``stream``.
 
     Returns (results by run id, one-line error by run id of the failed ones, wall time [s]);
-    ``key`` keeps the task keys of two submissions on one scheduler apart.
+    ``key`` keeps the task keys of two submissions on one scheduler apart. ``costs``, if
+    given, receives this process's CPU time [s] starting the cluster (``start_cpu_s``),
+    waiting for the tasks (``wait_cpu_s``) and closing it (``close_cpu_s``).
     """
+    import dask
     from distributed import Client, LocalCluster, as_completed
     if workers < 1:
         raise ConfigError(f'workers: {workers} must be at least 1')
     cluster = None
     start = time.monotonic()  # wall time for the report only
+    cpu = time.process_time()  # the driver's CPU time per phase, for benchmarks only
     results: dict[str, R] = {}
     failed: dict[str, str] = {}
     try:
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+            # Forked workers start with this process's imports (the simulation stack): a
+            # spawned one re-imports Python, Dask and the stack first, a serial cost of every
+            # sweep that more workers do not shorten (bench/sweep.py). Spawn where fork is
+            # not safe (macOS).
+            method = 'fork' if sys.platform == 'linux' else 'spawn'
+            with dask.config.set({'distributed.worker.multiprocessing-method': method}):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                       processes=True, dashboard_address=None,
+                                       silence_logs=logging.ERROR)
             client = Client(cluster)
         else:
             client = Client(scheduler)
+        if costs is not None:
+            costs['start_cpu_s'] = time.process_time() - cpu
+            cpu = time.process_time()
         try:
             futures = {client.submit(task, p, out_dir, retries=TASK_RETRIES, pure=False,
                                      key=f'simdat-{key}-{p.run_id}'): p
@@ -353,11 +372,16 @@ def run_on_dask(points: Sequence[SweepPoint], out_dir: str, key: str,
                 stream.write(f'{label}: {len(results) + len(failed)}/{len(points)}'
                              f' runs ({len(results)} done, {len(failed)} failed)\n')
                 stream.flush()
+            if costs is not None:
+                costs['wait_cpu_s'] = time.process_time() - cpu
+                cpu = time.process_time()
         finally:
             client.close()
     finally:
         if cluster is not None:
             cluster.close()
+    if costs is not None:
+        costs['close_cpu_s'] = time.process_time() - cpu
     return results, failed, time.monotonic() - start
 
 
