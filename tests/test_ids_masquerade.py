@@ -12,10 +12,11 @@ Two profiles:
 - the same car without any gear signal (as on the RAV4, whose GEAR_PACKET gives only the
   selector), where the gear hypotheses are tracked from engine and wheel speeds alone, with
   gears moving by at most two steps, and a downshift needs a cause (rules/shift_cause.py):
-  the throttle (ENGINE_DATA.ThrottlePosition, which the DSG's ECU sends) rose, or the engine
-  is low in its gear. Its model, the shift cause's thresholds included, is fitted here on a
-  benign training drive (train/benign_highway.yaml, seed 1); a TRANSMISSION frame carries no
-  signal this profile reads, so its positives are the spoofed ENGINE_DATA frames.
+  the throttle or the engine torque (ENGINE_DATA.ThrottlePosition, EngineTorque, which the
+  DSG's ECU sends) rose, or the engine is low in its gear. Its model, the shift cause's
+  thresholds included, is fitted here on a benign training drive (train/benign_highway.yaml,
+  seed 1); a TRANSMISSION frame carries no signal this profile reads, so its positives are
+  the spoofed ENGINE_DATA frames.
 
 Without the shift cause, the first shift_time_s (0.3 s) of a ramp looks like a downshift's
 inertia phase (TPR 0.94 for a 0.5 s ramp, 0.86 for a 1 s ramp, last session's figures); with
@@ -120,7 +121,8 @@ def benign() -> SimRun:
 # the DSG's governor lets a better gear win for shift_dwell_s = 1.0 s, then the torque phase
 # (40 % of shift_duration_s = 0.3 s) passes before the engine speed moves (vehicle.yaml,
 # powertrain/transmission.py), rounded up. The coasting limit's prior is 0: it is fitted.
-SHIFT_CAUSE = ShiftCause(pedal='ThrottlePosition', window_s=1.5, coast_max_radps=0.0)
+SHIFT_CAUSE = ShiftCause(demand=('ThrottlePosition', 'EngineTorque'), window_s=1.5,
+                         coast_max_radps=0.0)
 NO_CAUSE = 'no pedal rise'
 
 
@@ -192,7 +194,7 @@ def test_shift_cause_fitted_on_the_training_drive(no_gear: tuple[Profile, Model,
     cause = model.kinematic.shift_cause
     assert cause is not None
     print(f'shift cause fitted on benign_highway seed 1: {cause}')
-    assert cause.downshift_frames > 0 and cause.min_pedal_rise > 0.0
+    assert cause.downshift_frames > 0 and cause.min_strength >= 1.0
 
 
 def test_no_gear_profile_on_a_benign_drive(no_gear: tuple[Profile, Model, SimRun]) -> None:
@@ -240,7 +242,7 @@ def test_rav4_shift_cause_quiet_on_benign_drives(rav4: tuple[Profile, Model, dic
     cause = model.kinematic.shift_cause
     assert cause is not None
     print(f'RAV4 shift cause fitted on rav4_scenario seed 1: {cause}')
-    assert cause.downshift_frames > 0 and cause.min_pedal_rise > 0.0
+    assert cause.downshift_frames > 0 and cause.min_strength >= 1.0
     for name, run in drives.items():
         kin = [a for a in Detector(profile, model).detect(run.frames)
                if a.rule == RULE_KINEMATIC]

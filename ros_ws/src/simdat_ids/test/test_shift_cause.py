@@ -12,7 +12,7 @@ import pytest
 
 from simdat_ids.detection.ids_client import packaged
 from simdat_ids.detection.model import Model
-from simdat_ids.detection.profile import load_profile
+from simdat_ids.detection.profile import EngineCoupling, Profile, load_profile
 from simdat_ids.errors import ProfileError
 from simdat_ids.rules import shift_cause
 from simdat_ids.rules.shift_cause import PedalQueues, PedalRise, ShiftCauseModel
@@ -62,32 +62,41 @@ def test_pedal_rise_state_carries_between_feeds() -> None:
         state = part.state()
 
 
-def test_fit_explains_every_training_frame() -> None:
+def _rav4_engine() -> tuple[Profile, EngineCoupling]:
     with pytest.warns(UserWarning, match='PCS_HUD'):
         profile = load_profile(packaged('rav4_profile.yaml'))
-    eng = profile.engine
-    assert eng is not None and eng.shift_cause is not None
-    lines = np.array([100.0, 150.0, 300.0, 320.0, 90.0])
-    rises = np.array([0.0, 0.0, 40.0, 12.0, 0.0])
-    model = shift_cause.fit(profile, eng, lines, rises, np.array([0.5, 2.0, np.inf]))
+    assert profile.engine is not None and profile.engine.shift_cause is not None
+    return profile, profile.engine
+
+
+def test_fit_explains_every_training_frame() -> None:
+    profile, eng = _rav4_engine()
+    # (above the band, lowest line [rad/s], rises of GAS_PEDAL [%] and ETQREAL [Nm]): on the
+    # line, the pedal wiggles by 1 % and the torque by 3 Nm (medians: the noise).
+    on_line = [(False, 200.0, [1.0, 3.0])] * 5 + [(False, 200.0, [0.0, 0.0])] * 4
+    downshifts = [(True, 100.0, [0.0, 1.0]), (True, 150.0, [0.5, 2.0]),  # calm: coasting
+                  (True, 300.0, [40.0, 6.0]), (True, 320.0, [2.0, 30.0]),  # pressed
+                  (True, 90.0, [0.0, 0.0])]
+    frames = on_line + downshifts
+    model = shift_cause.fit(profile, eng, frames, np.array([0.5, 2.0, np.inf]))
+    assert model.noise == (1.0, 3.0)
     assert model.noise_radps == pytest.approx(2.0 * shift_cause.NOISE_MARGIN)
     # Calm frames raise the coasting limit above the prior (1200 rpm = 125.7 rad/s) to 150 x
-    # 1.05; the pressed frames' least rise, x 0.5, explains a downshift.
+    # 1.05; half the pressed frames' least strength (40 / 1 and 30 / 3) explains a downshift.
     assert model.coast_max_radps == pytest.approx(150.0 * shift_cause.COAST_MARGIN)
-    assert model.min_pedal_rise == pytest.approx(6.0)
-    explained = (rises >= model.min_pedal_rise) | (lines <= model.coast_max_radps)
-    assert explained.all()
+    assert model.min_strength == pytest.approx(5.0)
+    for _above, line, rises in downshifts:
+        assert model.strength(rises) >= model.min_strength or line <= model.coast_max_radps
     assert (model.downshift_frames, model.coasting_frames) == (5, 3)
 
 
 def test_fit_without_downshifts_keeps_the_prior_and_the_floor() -> None:
-    with pytest.warns(UserWarning, match='PCS_HUD'):
-        profile = load_profile(packaged('rav4_profile.yaml'))
-    eng = profile.engine
-    assert eng is not None and eng.shift_cause is not None
-    model = shift_cause.fit(profile, eng, np.zeros(0), np.zeros(0), np.zeros(0))
+    profile, eng = _rav4_engine()
+    assert eng.shift_cause is not None
+    model = shift_cause.fit(profile, eng, [], np.zeros(0))
     assert model.coast_max_radps == eng.shift_cause.coast_max_radps
-    assert model.min_pedal_rise == shift_cause.MIN_RISE_LSB * 0.5  # GAS_PEDAL: 0.5 %/bit
+    # Two LSB of each signal: GAS_PEDAL 0.5 %/bit, ETQREAL 1/32 Nm/bit.
+    assert model.noise == (1.0, 0.0625) and model.min_strength == 1.0
 
 
 def _model(cause: ShiftCauseModel | None) -> Model:
@@ -96,7 +105,7 @@ def _model(cause: ShiftCauseModel | None) -> Model:
 
 
 def test_model_file_keeps_the_fitted_cause_and_omits_it_otherwise() -> None:
-    cause = ShiftCauseModel(36.0, 125.0, 5.6, 587, 0)
+    cause = ShiftCauseModel((1.0, 1.4375), 63.8, 125.0, 5.6, 587, 0)
     raw = _model(cause).to_json_bytes()
     assert Model.from_json_bytes(raw).kinematic.shift_cause == cause
     assert b'shift_cause' not in _model(None).to_json_bytes()
@@ -105,12 +114,13 @@ def test_model_file_keeps_the_fitted_cause_and_omits_it_otherwise() -> None:
 
 
 @pytest.mark.parametrize('engine, message', [
-    ('shift_cause: {pedal: ThrottlePosition, window_s: 1.0}',
-     "kinematic.engine.shift_cause.pedal: signal 'ThrottlePosition' is not listed"),
-    ('shift_cause: {pedal: EngineSpeed}', 'kinematic.engine.shift_cause.window_s: '),
-    ('shift_cause: {pedal: EngineSpeed, window_s: 1.0, windw_s: 2}',
+    ('shift_cause: {demand: [EngineSpeed, ThrottlePosition], window_s: 1.0}',
+     "kinematic.engine.shift_cause.demand[1]: signal 'ThrottlePosition' is not listed"),
+    ('shift_cause: {demand: [EngineSpeed]}', 'kinematic.engine.shift_cause.window_s: '),
+    ('shift_cause: {demand: [], window_s: 1.0}', 'kinematic.engine.shift_cause.demand: '),
+    ('shift_cause: {demand: [EngineSpeed], window_s: 1.0, windw_s: 2}',
      'kinematic.engine.shift_cause.windw_s: unknown key'),
-    ('shift_cause: {pedal: EngineSpeed, window_s: 1.0, auto_mode: {signal: GearActual, '
+    ('shift_cause: {demand: [EngineSpeed], window_s: 1.0, auto_mode: {signal: GearActual, '
      'values: [0]}}', "shift_cause.auto_mode.signal: signal 'GearActual' is not listed"),
 ])
 def test_profile_keys_refused_in_one_line(tmp_path: Path, engine: str, message: str) -> None:

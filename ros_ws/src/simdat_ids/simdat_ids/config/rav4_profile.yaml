@@ -35,6 +35,7 @@ signals:
   - SPEED.SPEED                         # [DBC] vehicle speed, 0.01 km/h/bit
   - GEAR_PACKET.GEAR                    # [DBC] selector: 0 D, 1 S, 8 N, 16 R, 32 P (no gear number)
   - GAS_PEDAL.GAS_PEDAL                 # [DBC] accelerator pedal, 0.5 %/bit
+  - GAS_PEDAL.ETQREAL                   # [DBC] engine torque (openpilot: "real" torque), 1/32 Nm/bit
 periodicity: {min_frames: 20, aperiodic_jitter_fraction: 0.5}
 range: {margin_fraction: 0.1}
 burst: {window_s: 0.1, count_margin: 2}
@@ -74,14 +75,16 @@ kinematic:
       signal: GEAR_PACKET.GEAR
       decoupled_values: [8, 16, 32]     # [DBC] N, R (reverse ratio not modelled), P
       max_age_s: 2.5                    # [OP] GEAR_PACKET at 1 Hz
-    # A downshift needs a cause (rules/shift_cause.py): the pedal rose, or the engine is low
-    # in its gear (coasting down). Engine speed leaving its gear's line upwards at a steady
-    # pedal is no kick-down: that is what tells an RPM ramp from a downshift without a gear
-    # number on the bus. Thresholds are fitted on the training frames (the model's
+    # A downshift needs a cause (rules/shift_cause.py): the demand rose, or the engine is
+    # low in its gear (coasting down). Engine speed leaving its gear's line upwards at a
+    # steady demand is no kick-down: that is what tells an RPM ramp from a downshift without
+    # a gear number on the bus. Thresholds are fitted on the training frames (the model's
     # kinematic.shift_cause); these are the inputs and priors.
     shift_cause:
-      pedal: GAS_PEDAL.GAS_PEDAL        # [DBC] accelerator pedal [%]; [OP] 33 Hz
-      pedal_max_age_s: 0.1              # [OP] GAS_PEDAL every 30 ms: three periods
+      # [DBC] accelerator pedal [%] and engine torque [Nm]; [OP] GAS_PEDAL at 33 Hz. The
+      # torque rises before a downshift under cruise control too, where the pedal stays 0.
+      demand: [GAS_PEDAL.GAS_PEDAL, GAS_PEDAL.ETQREAL]
+      max_age_s: 0.1                    # [OP] GAS_PEDAL every 30 ms: three periods
       # [est] a kick-down follows the pedal within the TCU's shift decision and torque phase;
       # 1.5 s covers a 1 s decision delay plus 40 % of a 0.6..0.8 s clutch-to-clutch shift.
       window_s: 1.5

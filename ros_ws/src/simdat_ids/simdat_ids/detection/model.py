@@ -96,7 +96,8 @@ class Model:
                 kinematic=kinematic.KinematicModel(
                     kin['engine_tol_radps'], dict(kin['group_tol']), dict(kin['rate_tol']),
                     None if kin.get('shift_cause') is None
-                    else ShiftCauseModel(**kin['shift_cause']),
+                    else ShiftCauseModel(**{**kin['shift_cause'], 'noise': tuple(
+                        kin['shift_cause']['noise'])}),
                 ),
                 secoc=SecOcModel(tuple(int(k) for k in sec.get('keys', ())),
                                  tuple(bool(e) for e in sec.get('enforced', ()))),

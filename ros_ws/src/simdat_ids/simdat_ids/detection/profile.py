@@ -69,15 +69,16 @@ class Converter:
 
 @dataclass(frozen=True)
 class ShiftCause:
-    """Without a gear signal, a downshift needs a cause (rules/shift_cause.py): a pedal rise
-    within ``window_s`` [s], or the engine low in its gear (coasting down, below
-    ``coast_max_radps``, the prior that training may raise). ``auto_mode`` (signal, values,
-    max age [s]): the selector modes in which the box shifts by itself (None: always)."""
+    """Without a gear signal, a downshift needs a cause (rules/shift_cause.py): a rise of a
+    demand signal (pedal, torque) within ``window_s`` [s], or the engine low in its gear
+    (coasting down, below ``coast_max_radps``, the prior that training may raise).
+    ``auto_mode`` (signal, values, max age [s]): the selector modes in which the box shifts
+    by itself (None: always)."""
 
-    pedal: str
+    demand: tuple[str, ...]
     window_s: float
     coast_max_radps: float = 0.0
-    pedal_max_age_s: float = 0.1
+    max_age_s: float = 0.1
     auto_mode: DecoupledState | None = None  # here: the values are the automatic modes
 
 
@@ -360,14 +361,16 @@ def _engine(doc: ps.Engine, signals: dict[str, SignalSpec], where: str) -> Engin
     cause = None
     if doc.shift_cause is not None:
         sc = doc.shift_cause
-        _require_signal(sc.pedal, signals, f'{where}.shift_cause.pedal')
+        for k, name in enumerate(sc.demand):
+            _require_signal(name, signals, f'{where}.shift_cause.demand[{k}]')
         mode = None
         if sc.auto_mode is not None:
-            _require_signal(sc.auto_mode.signal, signals, f'{where}.shift_cause.auto_mode.signal')
+            _require_signal(sc.auto_mode.signal, signals,
+                            f'{where}.shift_cause.auto_mode.signal')
             mode = DecoupledState(sc.auto_mode.signal, tuple(sc.auto_mode.values),
                                   sc.auto_mode.max_age_s)
-        cause = ShiftCause(sc.pedal, sc.window_s, sc.coast_downshift_max_rpm * RPM,
-                           sc.pedal_max_age_s, mode)
+        cause = ShiftCause(tuple(sc.demand), sc.window_s, sc.coast_downshift_max_rpm * RPM,
+                           sc.max_age_s, mode)
     return EngineCoupling(
         engine_speed=doc.engine_speed,
         gear=doc.gear,

@@ -120,15 +120,16 @@ class ShiftCause(ConfigModel):
     gear's line upwards with neither is no shift, so no transit between lines is allowed.
     """
 
-    pedal: str = Field(min_length=1)
-    """Accelerator pedal or torque-demand signal (MESSAGE.SIGNAL)."""
+    demand: Items[str] = Field(min_length=1)
+    """Demand signals (MESSAGE.SIGNAL): accelerator pedal, engine torque or torque request;
+    a rise of any of them explains a downshift (torque covers cruise control)."""
     window_s: float = Field(gt=0.0, le=10.0)
     """How long before the engine leaves a gear's line its pedal rise may have come [s]."""
     coast_downshift_max_rpm: float = Field(0.0, ge=0.0)
     """Prior: a downshift without a pedal rise starts with the engine below this in the
     present gear [rpm]; training raises it to the highest such start seen (x 1.05)."""
-    pedal_max_age_s: float = Field(0.1, gt=0.0)
-    """A pedal value older than this is stale: no check then [s]."""
+    max_age_s: float = Field(0.1, gt=0.0)
+    """A demand value older than this is stale: no check then [s]."""
     auto_mode: AutoMode | None = None
     """Without it the box is taken to shift by itself all the time."""
 

@@ -45,7 +45,7 @@ from simdat_ids.detection.profile import DecoupledState, EngineCoupling, Profile
 from simdat_ids.detection.signals import decode
 from simdat_ids.rules import shift_cause
 from simdat_ids.rules.features import Features, as_of
-from simdat_ids.rules.shift_cause import CauseInputs, PedalQueues, PedalRise, ShiftCauseModel
+from simdat_ids.rules.shift_cause import CauseInputs, Demand, PedalQueues, ShiftCauseModel
 from simdat_ids.rules.signal_values import si_values
 
 SIDE_ENGINE = 1
@@ -65,7 +65,7 @@ class TrackerState:
     gear_changed_ns: int = -(1 << 62)  # when that pair last changed [ns]
     candidate: int = 0  # gears whose line the engine sits on, not yet adopted (bitmask)
     candidate_since_ns: int = 0
-    pedal: PedalQueues = PedalQueues()  # the shift cause's pedal-rise queues
+    pedal: tuple[PedalQueues, ...] = ()  # the shift cause's rise queues, per demand signal
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,13 +207,14 @@ def _spread(mask: int, step: int, full: int) -> int:
 
 def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerState,
           first: int = 0, cause: ShiftCauseModel | None = None,
-          collect: list[tuple[float, float]] | None = None
+          collect: list[tuple[bool, float, list[float]]] | None = None
           ) -> tuple[EngineVerdicts, TrackerState]:
     """Run the filter over events[first:]; return the violations and the end state.
 
     ``cause``: the fitted shift cause (None: no check). ``collect``: training mode, the
-    check is off and every frame above its gear's band by more than ``cause.noise_radps``
-    is appended as (lowest line of the tracked gears [rad/s], pedal rise)."""
+    check is off and every coupled frame with a tracked gear where it would apply is
+    appended as (above its gear's band by more than ``cause.noise_radps``, lowest line of
+    the tracked gears [rad/s], each demand signal's rise)."""
     n = len(eng.gear_ratios)
     full = (1 << n) - 1
     idx = np.arange(first, events.rows.shape[0])
@@ -243,21 +244,22 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
     out_medium: list[bool] = []
     out_uncaused: list[bool] = []
     cin = events.cause if cause is not None else None
-    pedal = PedalRise(eng.shift_cause.window_s if eng.shift_cause is not None else 1.0,
-                      state.pedal)
+    sc = eng.shift_cause
+    demand = Demand(sc.window_s if sc is not None else 1.0, state.pedal,
+                    len(sc.demand) if sc is not None else 0)
     if cin is not None and cause is not None:
-        p_ns_l = cin.pedal_ns[idx].tolist()
-        p_v_l = cin.pedal[idx].tolist()
+        p_ns_l = cin.sample_ns[idx].tolist()
+        p_v_l = cin.value[idx].tolist()
         active_l = cin.active[idx].tolist()
         coast_l = shift_cause.coast_bits(eng, events.omega_wheel[idx], cause.coast_max_radps)
         lines_l = ((events.omega_wheel[idx, None] * np.array(eng.overall_ratios)[None, :]
                     ).tolist() if collect is not None else [])
         extra = max(cause.noise_radps - tol, 0.0)
-        min_rise = cause.min_pedal_rise
+        min_strength = cause.min_strength
     for k in range(idx.shape[0]):
         t = t_l[k]
-        if cin is not None and p_ns_l[k] <= t:
-            pedal.push(p_ns_l[k], p_v_l[k])
+        if cin is not None:
+            demand.push(p_ns_l[k], p_v_l[k], t)
         key = rep_l[k] * 64 + tgt_l[k] if has_gear else -1
         if key != gear_key:
             gear_key, changed = key, t
@@ -275,13 +277,12 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
         uncaused = False
         if cin is not None and gears != UNKNOWN and active_l[k]:
             low = (gears & -gears).bit_length() - 1  # lowest tracked gear: highest line
-            if w_l[k] > hi_l[k][low] + extra and not gears & coast_l[k]:
-                rise = pedal.at(t)
-                if collect is not None:
-                    collect.append((min(lines_l[k][g] for g in range(n) if gears >> g & 1),
-                                    rise))
-                else:
-                    uncaused = rise < min_rise
+            above = w_l[k] > hi_l[k][low] + extra
+            if collect is not None:
+                collect.append((above, min(lines_l[k][g] for g in range(n) if gears >> g & 1),
+                                demand.at(t)))
+            elif above and not gears & coast_l[k]:
+                uncaused = cause.strength(demand.at(t)) < min_strength  # type: ignore
         if uncaused:
             ok_bits = 0
         if ok_bits:
@@ -331,7 +332,7 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
                               np.array(out_medium, bool), np.zeros(len(out_rows), bool),
                               np.array(out_uncaused, bool))
     return verdicts, TrackerState(gears, transit, suspect, gear_key, changed, cand, cand_since,
-                                  pedal.state())
+                                  demand.state())
 
 
 def rate_violations(feat: Features, profile: Profile, eng: EngineCoupling

@@ -104,13 +104,13 @@ def _fit_cause(events: gear_tracker.EngineEvents, profile: Profile, steady: np.n
     """The shift cause's thresholds from the training frames above their gear's band."""
     eng = profile.engine
     assert eng is not None
+    assert eng.shift_cause is not None
     noise = shift_cause.noise_radps(steady)
-    frames: list[tuple[float, float]] = []
+    frames: list[tuple[bool, float, list[float]]] = []
+    ones = tuple(1.0 for _ in eng.shift_cause.demand)
     gear_tracker.track(events, eng, tol, TrackerState(), 0,
-                       ShiftCauseModel(-math.inf, -math.inf, noise), frames)
-    lines = np.array([f[0] for f in frames], float)
-    rises = np.array([f[1] for f in frames], float)
-    return shift_cause.fit(profile, eng, lines, rises, steady)
+                       ShiftCauseModel(ones, -math.inf, -math.inf, noise), frames)
+    return shift_cause.fit(profile, eng, frames, steady)
 
 
 def check(feat: Features, model: KinematicModel, profile: Profile) -> AlertColumns:

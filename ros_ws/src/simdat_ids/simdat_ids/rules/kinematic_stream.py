@@ -61,7 +61,7 @@ class KinematicStream:
         self._cause_model = model.shift_cause
         self._cause = (eng.shift_cause if eng is not None and eng.gear is None
                        and self._eng is not None else None)
-        self._cause_rows: list[tuple[int, float, bool]] = []
+        self._cause_rows: list[tuple[list[int], list[float], bool]] = []
         self._rate_alerts: list[AlertRow] = []
         if self._eng is not None:
             eng = self._eng
@@ -143,18 +143,25 @@ class KinematicStream:
         if self._rate_on and eng.engine_speed in phys:
             self._engine_rate(f)
 
-    def _cause_inputs(self, t: int) -> tuple[int, float, bool]:
+    def _cause_inputs(self, t: int) -> tuple[list[int], list[float], bool]:
         cause = self._cause
         assert cause is not None
-        got = self._latest.get(cause.pedal)
-        if got is None:  # no pedal sample yet: nothing to push, no check
-            return 1 << 62, 0.0, False
-        active = (t - got[0]) * 1e-9 <= cause.pedal_max_age_s
+        times, values, active = [], [], True
+        for name in cause.demand:
+            got = self._latest.get(name)
+            if got is None:  # no sample yet: nothing to push, no check
+                times.append(1 << 62)
+                values.append(0.0)
+                active = False
+                continue
+            times.append(got[0])
+            values.append(got[1] * self._si[name])
+            active = active and (t - got[0]) * 1e-9 <= cause.max_age_s
         mode = cause.auto_mode
         if active and mode is not None:
             ok, v = self._age_ok(mode.signal, t, mode.max_age_s)
             active = ok and v in mode.values
-        return got[0], got[1] * self._si[cause.pedal], active
+        return times, values, active
 
     def _wheel_accel(self, t: int, v: float) -> None:
         hist = self._w_hist
@@ -274,6 +281,7 @@ class KinematicStream:
     def _cause_columns(self) -> CauseInputs | None:
         if self._cause is None:
             return None
+        n = len(self._cause.demand)
         cols = list(zip(*self._cause_rows, strict=True))
-        return CauseInputs(np.array(cols[0], np.int64), np.array(cols[1], float),
-                           np.array(cols[2], bool))
+        return CauseInputs(np.array(cols[0], np.int64).reshape(-1, n),
+                           np.array(cols[1], float).reshape(-1, n), np.array(cols[2], bool))

@@ -1,36 +1,39 @@
-"""A downshift needs a cause: the pedal evidence that separates a kick-down from a masquerade.
+"""A downshift needs a cause: the demand evidence that separates a kick-down from a masquerade.
 
 Without a gear signal, engine and wheel speeds alone cannot tell the first shift time of an
 RPM ramp from the inertia phase of a downshift (the engine leaves its gear's line upwards,
 towards a lower gear's). What real cars also carry tells them apart: an automatic or a DCT
 in its automatic mode moves down only
 
-- after the pedal (or torque demand) rose: kick-down, part-throttle downshift; or
+- after the demand rose: the pedal (kick-down, part-throttle downshift) or the engine torque
+  (which rises under cruise control too, where the pedal stays at 0); or
 - with the engine low in its present gear: coasting down towards the lugging limit.
 
-Engine speed rising off its gear's line at a steady or falling pedal, with the engine well
+Engine speed rising off its gear's line at a steady or falling demand, with the engine well
 above the coasting range, is therefore no shift: the gear tracker (gear_tracker.py) allows it
 no transit between lines and flags the frame at once.
 
-- **Pedal rise** at time t: the largest rise of the pedal within ``window_s`` before t,
-  each sample measured against the lowest value in the ``window_s`` before it. Computed
-  sequentially with two monotone queues; the queues are part of the tracker's state, so the
-  streaming detector gives the alerts of one offline pass.
+- **Rise** of a demand signal at time t: the largest rise within ``window_s`` before t, each
+  sample measured against the lowest value in the ``window_s`` before it. Computed
+  sequentially with two monotone queues per signal; the queues are part of the tracker's
+  state, so streaming gives the alerts of one offline pass. A frame's **demand strength**
+  is the largest rise / noise over the profile's demand signals.
 - **Fitted on the training frames** (``fit``, called by ``simdat ids train`` / ``eval
-  --train-until`` through the model's calibration): every frame of a training drive where the
-  engine is above its tracked gear's band by more than the steady noise is a downshift's
-  frame. Those without a pedal rise raise the coasting limit (the profile's prior) to the
-  highest engine speed seen there, x ``COAST_MARGIN``; the least pedal rise of the others,
-  x ``RISE_MARGIN``, is the pedal rise that explains a downshift (never below two pedal LSB).
-  The noise margin is the largest steady residual of the training frames
-  (gear_tracker.steady_residuals), x ``NOISE_MARGIN``. By construction every training
-  downshift is explained.
-- **No check** while the pedal value is stale, the selector is not in an automatic mode
+  --train-until`` through the model's calibration): each signal's noise is its median rise
+  on the frames on their gear's line (at least ``MIN_RISE_LSB`` LSB). Every frame above its
+  tracked gear's band by more than the steady noise is a downshift's frame. Those with a
+  strength below 1 (no rise beyond the wiggle) raise the coasting limit (the profile's
+  prior) to the highest engine speed seen there, x ``COAST_MARGIN``; the least strength of
+  the others, x ``RISE_MARGIN`` (at least 1), is the strength that explains a downshift.
+  The noise margin is the largest steady residual (gear_tracker.steady_residuals) x
+  ``NOISE_MARGIN``. By construction every training downshift frame is explained.
+- **No check** while a demand value is stale, the selector is not in an automatic mode
   (``auto_mode``), or the tracked gear is unknown.
 
-Limits (stated, not hidden): an attacker who also forges a pedal rise passes for a kick-down
-for one shift time (then the transit limit applies); a ramp downwards (an upshift's
-direction) is judged by the transit limit only.
+Limits (stated, not hidden): an attacker who also forges a demand rise passes for a
+kick-down for one shift time (then the transit limit applies); a ramp downwards (an
+upshift's direction) is judged by the transit limit only; a part-throttle downshift with no
+rise of any demand signal, above the coasting limit, is flagged unless training saw one.
 """
 
 from __future__ import annotations
@@ -54,15 +57,21 @@ MIN_RISE_LSB = 2.0
 
 @dataclass(frozen=True)
 class ShiftCauseModel:
-    """Fitted: the pedal rise that explains a downshift [pedal SI unit], the engine speed
-    below which a downshift needs none [rad/s], the noise margin above a gear's band
-    [rad/s], and how many training frames the fit saw (with and without pedal rise)."""
+    """Fitted: each demand signal's rise noise [its SI unit], the demand strength (largest
+    rise / noise over the signals) that explains a downshift, the engine speed below which
+    a downshift needs none [rad/s], the noise margin above a gear's band [rad/s], and how
+    many training frames the fit saw above their band (and how many of them were calm)."""
 
-    min_pedal_rise: float
+    noise: tuple[float, ...]
+    min_strength: float
     coast_max_radps: float
     noise_radps: float
     downshift_frames: int = 0
     coasting_frames: int = 0
+
+    def strength(self, rises: list[float]) -> float:
+        """The demand strength of one frame's rises: the largest rise / noise."""
+        return max(r / n for r, n in zip(rises, self.noise, strict=True))
 
 
 @dataclass(frozen=True)
@@ -114,13 +123,36 @@ class PedalRise:
         return PedalQueues(self.last_ns, tuple(self._low), tuple(self._rise))
 
 
+class Demand:
+    """The pedal-rise queues of every demand signal of a profile."""
+
+    def __init__(self, window_s: float, states: tuple[PedalQueues, ...], signals: int
+                 ) -> None:
+        states = states or tuple(PedalQueues() for _ in range(signals))
+        self._rises = [PedalRise(window_s, q) for q in states]
+
+    def push(self, t_ns: list[int], values: list[float], now_ns: int) -> None:
+        """The latest sample of each signal as of ``now_ns`` (later ones are not pushed)."""
+        for rise, t, v in zip(self._rises, t_ns, values, strict=True):
+            if t <= now_ns:
+                rise.push(t, v)
+
+    def at(self, t_ns: int) -> list[float]:
+        """Each signal's largest rise within the window before ``t_ns``."""
+        return [rise.at(t_ns) for rise in self._rises]
+
+    def state(self) -> tuple[PedalQueues, ...]:
+        """The queues as a carried state."""
+        return tuple(rise.state() for rise in self._rises)
+
+
 @dataclass(frozen=True, eq=False)
 class CauseInputs:
-    """Per engine event: time [ns] and value of the latest pedal sample, whether it and the
-    selector allow the check (fresh, automatic mode)."""
+    """Per engine event (rows) and demand signal (columns): time [ns] and SI value of the
+    latest sample; per event whether the check applies (all fresh, automatic mode)."""
 
-    pedal_ns: np.ndarray
-    pedal: np.ndarray
+    sample_ns: np.ndarray
+    value: np.ndarray
     active: np.ndarray
 
 
@@ -131,21 +163,29 @@ def inputs(feat: Features, profile: Profile, eng: EngineCoupling, rows: np.ndarr
     cause = eng.shift_cause
     if cause is None or eng.gear is not None:
         return None
-    p_rows, p_v = si_values(feat, profile, cause.pedal)
-    if p_rows.shape[0] == 0:
-        return CauseInputs(np.zeros(rows.shape[0], np.int64), np.zeros(rows.shape[0]),
-                           np.zeros(rows.shape[0], bool))
-    j, fresh = as_of(p_rows, rows, feat.time_ns, cause.pedal_max_age_s)
-    active = fresh
+    n = rows.shape[0]
+    sample_ns = np.full((n, len(cause.demand)), 1 << 62, np.int64)
+    value = np.zeros((n, len(cause.demand)))
+    active = np.ones(n, bool)
+    for c, name in enumerate(cause.demand):
+        s_rows, s_v = si_values(feat, profile, name)
+        if s_rows.shape[0] == 0:
+            active[:] = False
+            continue
+        j, fresh = as_of(s_rows, rows, feat.time_ns, cause.max_age_s)
+        seen = np.searchsorted(s_rows, rows, side='right') > 0
+        sample_ns[:, c] = np.where(seen, feat.time_ns[s_rows[j]], 1 << 62)
+        value[:, c] = s_v[j]
+        active &= fresh
     mode = cause.auto_mode
     if mode is not None:
         m_rows, m_v = decode(feat.batch, profile.signals[mode.signal])
         if m_rows.shape[0] == 0:
-            active = np.zeros(rows.shape[0], bool)
+            active[:] = False
         else:
             k, ok = as_of(m_rows, rows, feat.time_ns, mode.max_age_s)
-            active = active & ok & np.isin(m_v[k], np.array(mode.values))
-    return CauseInputs(feat.time_ns[p_rows[j]], p_v[j], active)
+            active &= ok & np.isin(m_v[k], np.array(mode.values))
+    return CauseInputs(sample_ns, value, active)
 
 
 def coast_bits(eng: EngineCoupling, omega_wheel: np.ndarray, coast_max_radps: float
@@ -165,22 +205,34 @@ def noise_radps(steady: np.ndarray) -> float:
     return float(finite.max()) * NOISE_MARGIN if finite.shape[0] else 0.0
 
 
-def fit(profile: Profile, eng: EngineCoupling, lines_radps: np.ndarray, rises: np.ndarray,
+def fit(profile: Profile, eng: EngineCoupling, frames: list[tuple[bool, float, list[float]]],
         steady: np.ndarray) -> ShiftCauseModel:
-    """Fit the cause thresholds on the training frames above their gear's band.
+    """Fit the cause thresholds on the training frames (gear_tracker.track's collect mode).
 
-    ``lines_radps``: the lowest engine-speed line of the tracked gears there; ``rises``: the
-    pedal rise there; ``steady``: the steady residuals (gear_tracker.steady_residuals)."""
+    ``frames``: per coupled frame with a tracked gear and the check active, whether it is
+    above its gear's band (a downshift's frame), the lowest engine-speed line of the tracked
+    gears [rad/s] and each demand signal's rise; ``steady``: the steady residuals
+    (gear_tracker.steady_residuals)."""
     cause = eng.shift_cause
     assert cause is not None
-    noise = noise_radps(steady)
-    floor = MIN_RISE_LSB * lsb_si(profile, cause.pedal)
-    calm = rises < floor
+    n_sig = len(cause.demand)
+    above = np.array([f[0] for f in frames], bool)
+    lines = np.array([f[1] for f in frames], float)
+    rises = np.array([f[2] for f in frames], float).reshape(len(frames), n_sig)
+    # Each signal's rise noise: its median rise on the frames on their gear's line, at
+    # least two LSB (the wiggle of steady driving, which explains no downshift).
+    noise = tuple(max(MIN_RISE_LSB * lsb_si(profile, name),
+                      float(np.median(rises[~above, c])) if (~above).any() else 0.0)
+                  for c, name in enumerate(cause.demand))
+    strength = (rises[above] / np.array(noise)[None, :]).max(axis=1) if n_sig else (
+        np.zeros(0))
+    calm = strength < 1.0
     coast = cause.coast_max_radps
     if calm.any():
-        coast = max(coast, float(lines_radps[calm].max()) * COAST_MARGIN)
-    pressed = ~calm & (lines_radps > coast)
-    rise = floor
+        coast = max(coast, float(lines[above][calm].max()) * COAST_MARGIN)
+    pressed = ~calm & (lines[above] > coast)
+    z = 1.0
     if pressed.any():
-        rise = max(floor, float(rises[pressed].min()) * RISE_MARGIN)
-    return ShiftCauseModel(rise, coast, noise, int(rises.shape[0]), int(calm.sum()))
+        z = max(1.0, float(strength[pressed].min()) * RISE_MARGIN)
+    return ShiftCauseModel(noise, z, coast, noise_radps(steady), int(above.sum()),
+                           int(calm.sum()))
