@@ -16,6 +16,7 @@ import cantools
 import numpy as np
 import pytest
 
+from simdat_ids.detection import frame_stream
 from simdat_ids.detection.alerts import RULE_INTEGRITY, RULE_KINEMATIC, RULE_RANGE, Alert
 from simdat_ids.detection.detector import Detector, StreamingDetector
 from simdat_ids.detection.frames import FrameBatch
@@ -50,6 +51,7 @@ def slices(batch: FrameBatch, step_ns: int) -> list[FrameBatch]:
 
 def streamed(detector: Detector, parts: list[FrameBatch], per_frame: bool) -> list[Alert]:
     stream = StreamingDetector(detector, per_frame=per_frame)
+    assert frame_stream.supports(detector) and (stream._frames is not None) == per_frame
     out: list[Alert] = []
     for part in parts:
         out += stream.feed_batch(part)
