@@ -276,11 +276,19 @@ class IdsClient:
         return ()
 
     def step(self, request: StepRequest) -> StepResult[IdsState]:
-        """One tick: check the frames of tick k-1 and report the alerts."""
+        """One tick: check the frames of tick k-1 and report the alerts; on the run's last
+        tick also the alerts the detector held back (its ``flush()``, if it has one)."""
         if request.tick_period_ns != self._period_ns:  # the scenario's own tick period
             self.reset(self._seed, request.tick_period_ns)
         delivered = request.tick - 1  # rx_frames crossed the bus during tick k - 1
         batch = FrameBatch.from_frames(request.rx_frames)
-        alerts = tuple(from_detector_alert(a, delivered) for a in self._feed(batch, delivered))
+        found = list(self._feed(batch, delivered))
+        if request.last_tick and self._fitting is None:
+            # No request follows: what the detector still holds back (the last clock-offset
+            # block) is reported now, not lost (the plug-in contract's optional flush()).
+            flush = getattr(self.detector, 'flush', None)
+            if flush is not None:
+                found.extend(flush())
+        alerts = tuple(from_detector_alert(a, delivered) for a in found)
         state = IdsState(request.tick, len(request.rx_frames), alerts)
         return StepResult((), state)

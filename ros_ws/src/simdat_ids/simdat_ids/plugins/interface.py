@@ -22,8 +22,8 @@ fitted frames, the seed and the frames fed so far (no wall clock, no global RNG:
 Optionally a detector sets ``last_scores`` after each feed: a float64 array, one score per fed
 frame (higher = more suspicious), used for ROC/PR curves (without it, offline scoring uses its
 flags); and has ``flush() -> alerts``, called once at the end of an offline stream (``simdat
-ids benchmark``) for alerts a detector can only give later (the lockstep loop never calls it:
-a run just ends).
+ids benchmark``) and in the loop after the feed of the run's last planned tick (the request's
+``last_tick``; an aborted run ends without it), for alerts a detector can only give later.
 """
 
 from __future__ import annotations

@@ -125,7 +125,8 @@ class LockstepEngine:
                 timed = None
                 if phases is not None:
                     pending = timed = _Timed(phases, pending, start)
-                results = self.transport.step_all(self._requests(tick, world, rx), pending)
+                results = self.transport.step_all(
+                    self._requests(tick, world, rx, tick == ticks - 1), pending)
                 pending()  # a transport that never called it still writes tick k - 1 first
                 acked = phases.clock() if phases is not None else 0.0
                 commit = self._commit(tick, world, results)
@@ -148,8 +149,8 @@ class LockstepEngine:
         if on_commit is not None:
             on_commit(commit)
 
-    def _requests(self, tick: int, world: WorldState,
-                  rx: tuple[CanFrame, ...]) -> dict[str, StepRequest]:
+    def _requests(self, tick: int, world: WorldState, rx: tuple[CanFrame, ...],
+                  last_tick: bool = False) -> dict[str, StepRequest]:
         lean = world if self.actor_clients is None or not world.actors else replace(
             world, actors=())
         requests = {}
@@ -159,7 +160,7 @@ class LockstepEngine:
                 f for f in rx if f.arbitration_id in accepted)
             view = world if self.actor_clients is None or name in self.actor_clients else lean
             requests[name] = StepRequest(tick, self.seed, self.tick_period_ns, view, frames,
-                                         self.scenario_digest)
+                                         self.scenario_digest, last_tick)
         return requests
 
     def _commit(self, tick: int, world: WorldState,

@@ -176,6 +176,8 @@ class RosTransport:
             msg.seed = request.seed
             msg.tick_period_ns = request.tick_period_ns
             msg.scenario_digest = request.scenario_digest
+            if hasattr(msg, 'last_tick'):  # only the IDS protocol carries it (IdsStep.srv)
+                msg.last_tick = request.last_tick
             world = worlds.get(id(request.world))
             if world is None:
                 world = worlds[id(request.world)] = world_to_msg(request.world, request.time_ns)

@@ -33,6 +33,9 @@ class StepRequest:
     rx_frames: tuple[CanFrame, ...] = ()
     scenario_digest: str = ''
     """SHA-256 (hex) of the supervisor's scenario (scenario/digest.py); '' = not checked."""
+    last_tick: bool = False
+    """True on the run's last planned tick: a client that holds back judgements (the IDS's
+    clock-offset blocks) gives them now, since no later request comes."""
 
     @property
     def time_ns(self) -> int:

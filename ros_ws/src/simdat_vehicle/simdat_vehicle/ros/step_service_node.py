@@ -142,7 +142,8 @@ class StepServiceNode(Node):
                 tick=request.tick, seed=request.seed, tick_period_ns=request.tick_period_ns,
                 world=world_from_msg(request.world),
                 rx_frames=tuple(map(frame_from_msg, request.rx_frames)),
-                scenario_digest=request.scenario_digest)
+                scenario_digest=request.scenario_digest,
+                last_tick=bool(getattr(request, 'last_tick', False)))
             result = self._client.step(step_request)
             response.tx_frames = list(map(frame_to_msg, result.tx_frames))
             response.state = to_msg(result.state, self._state_msg_type, step_request.time_ns)
