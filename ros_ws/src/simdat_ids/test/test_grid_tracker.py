@@ -95,3 +95,58 @@ def test_fed_in_pieces_equals_one_pass(model: clock_offset.ClockOffsetModel,
     assert {'unknown id', 'second frame in one clock slot [s]'} <= details
     assert details & {'early vs clock grid [s]', 'late vs clock grid [s]'}
     assert fed_in(batch, model, edges) == offline
+
+
+def _slow_id(extra_at_s: list[float]) -> tuple[FrameBatch, clock_offset.ClockOffsetModel]:
+    """A 200 ms id (training: 60 s) and a drive with extra frames ``extra_at_s`` after the
+    genuine frame of their slot; the drive's frame times, all of id 0x280."""
+    train = ecu(4, 0.2, 60.0, 0x280)
+    model = clock_offset.calibrate(Features.of(train), PROFILE)
+    genuine = ecu(5, 0.2, 6.0, 0x280)
+    extra = np.rint(np.asarray(extra_at_s) * 1e9).astype(np.int64) + 1_000_000_000
+    t = np.sort(np.concatenate([genuine.time_ns, extra]))
+    return FrameBatch.from_arrays(t, np.full(t.shape[0], 0x280),
+                                  np.zeros((t.shape[0], 8), np.uint8)), model
+
+
+def test_an_extra_frame_in_a_slot_does_not_pull_the_grid() -> None:
+    # A cyclic+event id sends a frame 28 ms after a cyclic one (a payload change): that
+    # frame is alerted; the genuine frames after it keep their slots and stay quiet. (The
+    # grid used to follow the mean of its block's frames: one extra frame of three pulled
+    # it by ~10 ms and every genuine frame of the next block was alerted as early.)
+    batch, model = _slow_id([3.0286])
+    alerted = clock_offset.check(Features.of(batch), model).frame_index
+    extra = int(np.flatnonzero(batch.time_ns == 1_000_000_000 + 3_028_600_000)[0])
+    assert alerted.tolist() == [extra]
+
+
+def test_nearest_in_slot_keeps_one_frame_per_slot() -> None:
+    t = np.array([0.0001, 0.0286, 0.2, 0.41, 0.3999])
+    c = np.array([0, 0, 0, 0, 1])
+    r = np.array([0.0001, 0.0286, 0.0, 0.01, -0.0001])
+    keep = clock_offset.nearest_in_slot(t, c, r, np.full(5, 0.2))
+    assert keep.tolist() == [True, False, True, True, True]
+
+
+def test_of_two_frames_in_a_slot_the_novel_one_is_the_extra(
+        model: clock_offset.ClockOffsetModel) -> None:
+    # An injected frame 3 us after the genuine one, nearer to the slot: by offset alone the
+    # genuine frame would be called the extra; with novelty (bytes outside their trained
+    # states) the injected one is.
+    genuine = ecu(2, 0.02, 2.0, 0x100)
+    inject_ns = int(genuine.time_ns[60]) + 3_000
+    t = np.sort(np.concatenate([genuine.time_ns, [inject_ns]]))
+    code = np.zeros(t.shape[0], np.int64)  # 0x100 is the first key of the model
+    assert int(model.keys[0]) == 0x100
+    injected = int(np.flatnonzero(t == inject_ns)[0])
+    novelty = np.zeros(t.shape[0], np.int64)
+    novelty[injected] = 8
+    ref = np.arange(t.shape[0])
+    ids = np.full(t.shape[0], 0x100)
+    got = []
+    for nov in (None, novelty):
+        tracker = clock_offset.GridTracker(model)
+        alerts = [tracker.feed(ref, code, t, t, ids, nov), tracker.finish()]
+        got.append(sorted(int(a.ref[i]) for a in alerts for i in a.columns.frame_index))
+    assert got[1] == [injected]
+    assert got[0] != got[1]

@@ -37,20 +37,20 @@ PINNED = {
         'periodicity': (1989, 3414, 248), 'range': (0, 307, 6), 'burst': (2084, 2091, 0),
         'kinematic': (2087, 0, 0), 'overall': (2087, 4955, 254)},
     ('correlated_signal_attack_1', 'new rules, own start'): {
-        'periodicity': (0, 16, 6), 'range': (0, 0, 0), 'burst': (0, 0, 0),
-        'kinematic': (2087, 41, 1), 'overall': (2087, 57, 7)},
+        'periodicity': (0, 13, 6), 'range': (0, 0, 0), 'burst': (0, 0, 0),
+        'kinematic': (2087, 41, 1), 'overall': (2087, 54, 7)},
     ('correlated_signal_attack_1', 'new rules, shipped model'): {
-        'periodicity': (0, 13, 4), 'range': (0, 0, 0), 'burst': (0, 0, 0),
-        'kinematic': (2087, 0, 0), 'overall': (2087, 13, 4)},
+        'periodicity': (0, 11, 4), 'range': (0, 0, 0), 'burst': (0, 0, 0),
+        'kinematic': (2087, 0, 0), 'overall': (2087, 11, 4)},
     ('fuzzing_attack_1', 'paper rules, own start'): {
         'periodicity': (588, 2411, 185), 'range': (6, 7, 1), 'burst': (526, 466, 30),
         'kinematic': (0, 0, 0), 'overall': (588, 2771, 216)},
     ('fuzzing_attack_1', 'new rules, own start'): {
-        'periodicity': (588, 15, 9), 'range': (2, 2, 0), 'burst': (554, 0, 0),
-        'kinematic': (0, 5, 1), 'overall': (588, 22, 10)},
+        'periodicity': (588, 10, 9), 'range': (2, 2, 0), 'burst': (554, 0, 0),
+        'kinematic': (0, 5, 1), 'overall': (588, 17, 10)},
     ('fuzzing_attack_1', 'new rules, shipped model'): {
-        'periodicity': (585, 6, 1), 'range': (22, 1, 0), 'burst': (554, 0, 0),
-        'kinematic': (0, 0, 0), 'overall': (588, 7, 1)},
+        'periodicity': (586, 0, 0), 'range': (22, 1, 0), 'burst': (554, 0, 0),
+        'kinematic': (0, 0, 0), 'overall': (588, 1, 0)},
     ('reverse_light_off_attack_1', 'paper rules, own start'): {
         'periodicity': (673, 1322, 138), 'range': (673, 0, 0), 'burst': (670, 676, 0),
         'kinematic': (0, 0, 0), 'overall': (673, 1932, 138)},
@@ -98,8 +98,26 @@ def test_true_positive_rates_with_their_false_positive_rates(
         overall = _rules(table[(capture, 'new rules, shipped model')])['overall']
         assert overall.tpr == 1.0 and overall.fpr <= 2.5e-4
     fuzz = _rules(table[('fuzzing_attack_1', 'new rules, shipped model')])
-    assert fuzz['overall'].tpr >= 0.99 and fuzz['overall'].fpr < 2e-4
+    assert fuzz['overall'].tpr >= 0.99 and fuzz['overall'].fpr < 5e-5
     assert fuzz['range'].true_positives == 22 and fuzz['range'].fpr < 5e-5
+
+
+def test_false_alert_events_with_the_shipped_model(
+        table: dict[tuple[str, str], LogEvaluation]) -> None:
+    # Issue 12: <= 1 false event per 10 min. Met on fuzzing (the FFFF frame 3 us after a
+    # genuine 0x69e frame is the extra of the slot by its novel bytes, not the genuine one
+    # nearer to the slot) and reverse_light_off, with TPR >= 0.99 and FPR <= 0.1 % there.
+    # Not met on correlated_signal: 4 events in 0.40 min, all on the periodicity rule
+    # (0x280 event-triggered sends at the injection start and end, a second 0x3c1 frame in
+    # one slot, a 5 ms schedule shift of 0x66c), while its TPR is 1.0 at FPR 0.019 %.
+    for capture, events in (('fuzzing_attack_1', 0), ('reverse_light_off_attack_1', 0),
+                            ('correlated_signal_attack_1', 4)):
+        ev = table[(capture, 'new rules, shipped model')]
+        overall = _rules(ev)['overall']
+        assert overall.false_alert_events == events, capture
+        assert overall.tpr >= 0.99 and overall.fpr <= 1e-3, capture
+        if events == 0:
+            assert ev.to_json()['false_alert_events_per_10_min'] == 0.0
 
 
 def test_byte_state_threshold_is_decided_on_the_training_captures() -> None:
@@ -147,7 +165,7 @@ def test_cli_prints_report(capsys) -> None:  # type: ignore[no-untyped-def]
     assert 'rejected: id_out_of_range=3094' in out
     assert 'attack: fuzzing_attack' in out and 'training frames 10376 (not scored)' in out
     overall = [line.split() for line in out.splitlines() if line.startswith('overall')]
-    assert overall and overall[0][1:3] == ['0.9932', '0.00020']
+    assert overall and overall[0][1:3] == ['0.9932', '0.00003']
 
 
 def test_cli_json(capsys) -> None:  # type: ignore[no-untyped-def]

@@ -106,6 +106,21 @@ def test_tail_threshold_is_above_the_training_max_and_grows_with_the_tail() -> N
     assert tail_threshold(np.array([np.nan]), 1e-6, 0.1, 0.5) == 0.5
 
 
+def test_tail_confidence_margin_shrinks_as_the_training_set_grows() -> None:
+    # fit.tail_confidence: the tail's scale at its upper confidence bound (chi-square with 2n
+    # degrees of freedom for n exponential excesses); off (0) in the shipped profiles.
+    rng = np.random.Generator(np.random.PCG64(13))
+    short, long = rng.exponential(1.0, 100), rng.exponential(1.0, 100_000)
+    for x in (short, long):
+        assert tail_threshold(x, 1e-6, 0.1, 0.0, 0.95) > tail_threshold(x, 1e-6, 0.1, 0.0)
+    margin = [tail_threshold(x, 1e-6, 0.1, 0.0, 0.95) / tail_threshold(x, 1e-6, 0.1, 0.0)
+              for x in (short, long)]
+    assert margin[0] > 1.3 and margin[1] < 1.05
+    assert PROFILE.fit.tail_confidence == 0.0
+    with pytest.raises(ProfileError, match=r'fit.tail_confidence must be in \[0, 1\)'):
+        parse_fit({'tail_confidence': 1.0}, 'p.yaml')
+
+
 def test_fit_section_defaults_and_one_line_errors() -> None:
     assert parse_fit(None, 'p.yaml') == FitSettings()
     assert not FitSettings().tail and PROFILE.fit.tail

@@ -80,12 +80,15 @@ class Detector:
         kin, tracker = kinematic.check_stateful(feat, self.model.kinematic, self.profile,
                                                 tracker, first_row)
         grids: list[GridAlerts] = []
+        novelty = (range_rule.frame_novelty(feat, self.model.range)
+                   if grid is not None or self.clock_grid else None)
         if grid is not None:
             timing, grids = clock_offset.grid_tracker_alerts(grid, feat, first_row,
-                                                             index_offset, finish=False)
+                                                             index_offset, finish=False,
+                                                             novelty=novelty)
         elif self.clock_grid:
             assert self.model.clock_offset is not None
-            timing = clock_offset.check(feat, self.model.clock_offset)
+            timing = clock_offset.check(feat, self.model.clock_offset, novelty)
         else:
             timing = periodicity.check(feat, self.model.periodicity)
         columns = [

@@ -7,6 +7,8 @@ Keys (all optional; without the section a profile keeps the paper's calibration)
                                     # tail: exponential tail of the benign residuals
       false_alarm_per_frame: 1.0e-6 # tail: exceedance probability per frame and check
       tail_fraction: 0.1            # tail: share of the largest residuals the tail is fit on
+      tail_confidence: 0.95         # tail: the tail's scale at this one-sided upper confidence
+                                    # bound (0: the estimate itself)
       periodicity: clock_offset     # inter_arrival: each gap on its own (paper);
                                     # clock_offset: per-id slot grid tracked over time
       offset_block_s: 0.5           # clock_offset: the grid is re-estimated every block [s]
@@ -34,6 +36,7 @@ class FitSettings:
     method: str = 'quantile'
     false_alarm_per_frame: float = 1e-6
     tail_fraction: float = 0.1
+    tail_confidence: float = 0.0
     periodicity: str = 'inter_arrival'
     offset_block_s: float = 0.5
     event_gap_s: float = 1.0
@@ -46,7 +49,7 @@ class FitSettings:
 
 _KEYS = {
     'method': str, 'false_alarm_per_frame': float, 'tail_fraction': float,
-    'periodicity': str, 'offset_block_s': float, 'event_gap_s': float,
+    'tail_confidence': float, 'periodicity': str, 'offset_block_s': float, 'event_gap_s': float,
 }
 
 
@@ -75,6 +78,9 @@ def parse_fit(doc: Any, where: str) -> FitSettings:
                            f'got {settings.periodicity!r}')
     if not 0.0 < settings.false_alarm_per_frame < settings.tail_fraction < 1.0:
         raise ProfileError(f'{where}: fit needs 0 < false_alarm_per_frame < tail_fraction < 1')
+    if not 0.0 <= settings.tail_confidence < 1.0:
+        raise ProfileError(f'{where}: fit.tail_confidence must be in [0, 1), got '
+                           f'{settings.tail_confidence!r}')
     if settings.offset_block_s <= 0 or settings.event_gap_s < 0:
         raise ProfileError(f'{where}: fit.offset_block_s must be > 0 and event_gap_s >= 0')
     return settings

@@ -8,9 +8,11 @@ jitter), every frame is judged by its offset from the nearest slot of its id's g
 
 - ``T`` per id: from training, the least-squares slope of time over slot number;
 - the phase is tracked block by block (``fit.offset_block_s``): after each block it moves by
-  the mean offset of the block's frames within a quarter period of the grid, so skew and a
-  slowly moving schedule are followed, while frames an attacker adds at other times average
-  out (or lie beyond a quarter period and do not count);
+  the mean offset of the block's frames within a quarter period of the grid, one per slot
+  (the nearest: a second frame in a slot, an attacker's or an event-triggered send of a
+  cyclic+event id, does not pull the grid off the genuine frames), so skew and a slowly
+  moving schedule are followed, while frames an attacker adds at other times average out (or
+  lie beyond a quarter period and do not count);
 - early and late tolerances per id: the tail of the training offsets (rules/thresholds.py),
   floored by the median tolerance of the ids with many frames (arbitration delay is the
   bus's, and a slow id has few training frames); an id
@@ -82,7 +84,7 @@ def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.
     # The grid follows every frame within a quarter period of it (a schedule that moves
     # by more than the alert tolerance is followed, not alerted on forever); a frame an
     # attacker puts at random times has a zero-mean offset there.
-    ok = np.abs(r) <= period / 4
+    ok = (np.abs(r) <= period / 4) & nearest_in_slot(t, c, r, period)
     total = np.bincount(c[ok], r[ok], k)
     count = np.bincount(c[ok], None, k)
     upd = count > 0
@@ -94,6 +96,22 @@ def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.
     seen = np.bincount(c, None, k) > 0
     phase[seen & ~upd] = np.nan
     return r
+
+
+def nearest_in_slot(t: np.ndarray, c: np.ndarray, r: np.ndarray, period: np.ndarray
+                    ) -> np.ndarray:
+    """Per frame (relative times ``t`` [s], id codes ``c``, offsets ``r`` [s], its id's period
+    [s]): whether it is the frame nearest to its slot among the frames of its id in that slot
+    (one genuine frame per slot: an extra one, injected or event-triggered, must not move
+    the grid; ties go to the earlier frame)."""
+    slot = np.rint((t - r) / period).astype(np.int64)
+    order = np.lexsort((np.arange(t.shape[0]), np.abs(r), slot, c))
+    first = np.ones(t.shape[0], bool)
+    sc, ss = c[order], slot[order]
+    first[1:] = (sc[1:] != sc[:-1]) | (ss[1:] != ss[:-1])
+    out = np.zeros(t.shape[0], bool)
+    out[order[first]] = True
+    return out
 
 
 def slot_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.ndarray
@@ -174,13 +192,13 @@ def calibrate(feat: Features, profile: Profile) -> ClockOffsetModel:
     half = period / 2
     checked = np.where(periodic[code], code, -1)
     offsets = grid_offsets(feat.time_ns, checked, period, fit.offset_block_s)
-    p_fa, frac = fit.false_alarm_per_frame, fit.tail_fraction
+    p_fa, frac, conf = fit.false_alarm_per_frame, fit.tail_fraction, fit.tail_confidence
     own_early = np.zeros(n)
     own_late = np.zeros(n)
     for c in np.nonzero(periodic)[0].tolist():
         r = offsets[order[bounds[c] : bounds[c + 1]]]
-        own_early[c] = tail_threshold(np.maximum(-r, 0.0), p_fa, frac, MIN_TOLERANCE_S)
-        own_late[c] = tail_threshold(np.maximum(r, 0.0), p_fa, frac, MIN_TOLERANCE_S)
+        own_early[c] = tail_threshold(np.maximum(-r, 0.0), p_fa, frac, MIN_TOLERANCE_S, conf)
+        own_late[c] = tail_threshold(np.maximum(r, 0.0), p_fa, frac, MIN_TOLERANCE_S, conf)
     # Arbitration delay is a property of the bus, not of one id: the median tolerance of the
     # ids with many training frames floors every id's own (a 100 ms id has tens of frames).
     counts = np.diff(bounds)
@@ -225,7 +243,7 @@ class GridTracker:
         self._phase = np.full(k, np.nan)
         self._block: int | None = None  # number of the open block
         self._open: list[tuple[np.ndarray, np.ndarray]] = []  # its frames: (t [s], code)
-        # Frames of the ids acquiring in the open block: (ref, code, env ns, ns, id).
+        # Frames of the ids acquiring in the open block: (ref, code, env ns, ns, id, novelty).
         self._waiting: list[tuple[np.ndarray, ...]] = []
         # The last judged frame of each id: reference, offset [s], envelope time [ns], bus
         # time [ns], id, whether it was off the grid or alerted as the second in a slot.
@@ -236,12 +254,16 @@ class GridTracker:
         self._last_id = np.zeros(k, np.int64)
         self._last_off = np.zeros(k, bool)
         self._last_extra = np.zeros(k, bool)
+        self._last_novel = np.zeros(k, np.int64)
 
     def feed(self, ref: np.ndarray, code: np.ndarray, env_ns: np.ndarray, time_ns: np.ndarray,
-             arbitration_id: np.ndarray) -> GridAlerts:
+             arbitration_id: np.ndarray, novelty: np.ndarray | None = None) -> GridAlerts:
         """Frames of checked ids in stream order: references, id codes, monotone envelope
-        times [ns] (``Features.time_ns``), bus times [ns] and ids; the alerts now decided."""
+        times [ns] (``Features.time_ns``), bus times [ns], ids and how many bytes of each lie
+        outside their trained states (None: 0); the alerts now decided."""
         judged: list[tuple[np.ndarray, ...]] = []
+        if novelty is None:
+            novelty = np.zeros(ref.shape[0], np.int64)
         if ref.shape[0]:
             if self._base_ns is None:
                 self._base_ns = int(env_ns[0])
@@ -257,12 +279,13 @@ class GridTracker:
                 wait = np.isnan(self._phase[c])
                 if wait.any():
                     self._waiting.append(tuple(x[a:b][wait] for x in (
-                        ref, code, env_ns, time_ns, arbitration_id)))
+                        ref, code, env_ns, time_ns, arbitration_id, novelty)))
                 now = ~wait
                 if now.any():
                     r = slot_offsets(t[now], c[now], self._phase, self.model.period_s)
                     judged.append((ref[a:b][now], c[now], r, env_ns[a:b][now],
-                                   time_ns[a:b][now], arbitration_id[a:b][now]))
+                                   time_ns[a:b][now], arbitration_id[a:b][now],
+                                   novelty[a:b][now]))
         return self._judge(judged)
 
     def finish(self) -> GridAlerts:
@@ -280,8 +303,9 @@ class GridTracker:
         self._open, self._waiting, self._block = [], [], None
         if not waiting:
             return []
-        ref, code, env, ns, ids = (np.concatenate([w[i] for w in waiting]) for i in range(5))
-        return [(ref, code, r[acquiring], env, ns, ids)]
+        ref, code, env, ns, ids, nov = (np.concatenate([w[i] for w in waiting])
+                                        for i in range(6))
+        return [(ref, code, r[acquiring], env, ns, ids, nov)]
 
     def _judge(self, parts: list[tuple[np.ndarray, ...]]) -> GridAlerts:
         m = self.model
@@ -289,10 +313,10 @@ class GridTracker:
         if not parts:
             e = np.zeros(0, np.int64)
             return GridAlerts(e, e, e, out.build())
-        ref, c, r, env, ns, ids = (np.concatenate([p[i] for p in parts]) for i in range(6))
+        ref, c, r, env, ns, ids, nov = (np.concatenate([p[i] for p in parts]) for i in range(7))
         if len(parts) > 1:
             order = np.argsort(ref, kind='stable')
-            ref, c, r, env, ns, ids = (x[order] for x in (ref, c, r, env, ns, ids))
+            ref, c, r, env, ns, ids, nov = (x[order] for x in (ref, c, r, env, ns, ids, nov))
         n = ref.shape[0]
         early = np.nonzero(r < -m.early_tol_s[c])[0]
         late = np.nonzero(r > m.late_tol_s[c])[0]
@@ -303,16 +327,21 @@ class GridTracker:
         off[early] = True
         off[late] = True
         # Two frames closer than a period less both tolerances cannot both sit on their own
-        # slots: the one farther from the grid is the extra (ids that did this in training
-        # are spared). The previous frame is one of these or the id's last one judged before.
+        # slots: the one with more bytes outside their trained states is the extra, on a tie
+        # the one farther from the grid (ids that did this in training are spared): an
+        # injected frame can sit closer to the slot than the genuine one it shadows, its
+        # payload rarely fits the id's states as well. The previous frame is one of these
+        # or the id's last one judged before.
         prev = previous_same_key(c)
         carried = (prev < 0) & (self._last_ref[c] >= 0)
         pc = np.maximum(prev, 0)
         prev_r = np.where(carried, self._last_r[c], r[pc])
         prev_env = np.where(carried, self._last_env[c], env[pc])
+        prev_nov = np.where(carried, self._last_novel[c], nov[pc])
         width = m.period_s[c] - m.early_tol_s[c] - m.late_tol_s[c]
         pair = ((prev >= 0) | carried) & m.one_per_slot[c] & ((env - prev_env) * 1e-9 < width)
-        self_extra = pair & (np.abs(r) >= np.abs(prev_r))
+        self_extra = pair & ((nov > prev_nov)
+                             | ((nov == prev_nov) & (np.abs(r) >= np.abs(prev_r))))
         prev_extra = pair & ~self_extra
         extra = self_extra.copy()
         extra[pc[prev_extra & ~carried]] = True
@@ -331,6 +360,7 @@ class GridTracker:
         self._last_id[lc] = ids[last]
         self._last_off[lc] = off[last]
         self._last_extra[lc] = extra[last]
+        self._last_novel[lc] = nov[last]
         rows = np.nonzero(extra)[0]
         out.add(np.concatenate([rows, n + np.arange(back.shape[0])]),
                 np.abs(np.concatenate([r[rows], b_r])), 0.0, SEVERITY_MEDIUM,
@@ -340,10 +370,12 @@ class GridTracker:
 
 
 def grid_tracker_alerts(tracker: GridTracker, feat: Features, first_row: int,
-                        index_offset: int, finish: bool) -> tuple[AlertColumns, list[GridAlerts]]:
+                        index_offset: int, finish: bool, novelty: np.ndarray | None = None
+                        ) -> tuple[AlertColumns, list[GridAlerts]]:
     """Feed rows ``first_row:`` of ``feat`` (stream frame index = row - first_row +
     ``index_offset``) to ``tracker``: the unknown-id alerts of those rows (by row) and the
-    grid alerts decided now (by reference); ``finish`` closes the last block."""
+    grid alerts decided now (by reference); ``finish`` closes the last block; ``novelty``
+    (per row of ``feat``, None: 0) counts each frame's bytes outside their trained states."""
     model = tracker.model
     out = AlertBuilder(RULE_PERIODICITY)
     code = codes(feat.key[first_row:], model.keys)
@@ -353,15 +385,19 @@ def grid_tracker_alerts(tracker: GridTracker, feat: Features, first_row: int,
     rows = sel + first_row
     batch = feat.batch
     got = [tracker.feed(sel + index_offset, code[sel], feat.time_ns[rows], batch.time_ns[rows],
-                        batch.arbitration_id[rows].astype(np.int64))]
+                        batch.arbitration_id[rows].astype(np.int64),
+                        None if novelty is None else novelty[rows])]
     if finish:
         got.append(tracker.finish())
     return out.build(), got
 
 
-def check(feat: Features, model: ClockOffsetModel) -> AlertColumns:
-    """Unknown ids, and frames off their id's grid (one pass of a ``GridTracker``)."""
-    unknown, grids = grid_tracker_alerts(GridTracker(model), feat, 0, 0, finish=True)
+def check(feat: Features, model: ClockOffsetModel, novelty: np.ndarray | None = None
+          ) -> AlertColumns:
+    """Unknown ids, and frames off their id's grid (one pass of a ``GridTracker``);
+    ``novelty`` as in ``grid_tracker_alerts``."""
+    unknown, grids = grid_tracker_alerts(GridTracker(model), feat, 0, 0, finish=True,
+                                         novelty=novelty)
     out = AlertBuilder(RULE_PERIODICITY)
     out.add(unknown.frame_index, unknown.residual, unknown.threshold, SEVERITY_HIGH,
             'unknown id')

@@ -143,6 +143,19 @@ def novel_bytes(data: np.ndarray, code: np.ndarray, low: np.ndarray, high: np.nd
     return ((d < low[code]) | (d > high[code])).sum(axis=1)
 
 
+def frame_novelty(feat: Features, model: RangeModel) -> np.ndarray | None:
+    """Per frame of ``feat``, its bytes outside the trained states (0 for unknown ids);
+    None when the model has no byte-state check."""
+    if not 0 < model.novel_bytes_min <= 8:
+        return None
+    code = codes(feat.key, model.keys)
+    out = np.zeros(code.shape[0], np.int64)
+    known = np.nonzero(code >= 0)[0]
+    out[known] = novel_bytes(feat.batch.data[known], code[known], model.byte_low,
+                             model.byte_high)
+    return out
+
+
 def novel_bytes_threshold(data: np.ndarray, key: np.ndarray, fold: np.ndarray,
                           margin_fraction: float) -> int:
     """The trained frame threshold of the byte-state check (module doc): one more than the

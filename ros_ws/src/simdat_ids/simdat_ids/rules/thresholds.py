@@ -19,9 +19,16 @@ from simdat_ids.detection.fit_settings import FitSettings
 from simdat_ids.rules.features import tolerance
 
 
-def tail_threshold(residuals: np.ndarray, p: float, tail_fraction: float, floor: float) -> float:
+def tail_threshold(residuals: np.ndarray, p: float, tail_fraction: float, floor: float,
+                   confidence: float = 0.0) -> float:
     """Threshold exceeded with probability ``p`` per frame under the fitted tail [unit of
-    the residuals]; ``floor`` when there are no finite residuals."""
+    the residuals]; ``floor`` when there are no finite residuals.
+
+    With ``confidence`` c > 0 the tail's scale is its one-sided upper c confidence bound
+    instead of the estimate: for n exponential excesses 2 n beta_hat / beta is chi-square with
+    2 n degrees of freedom, so beta <= 2 n beta_hat / chi2.ppf(1 - c, 2 n) with probability
+    c. The margin is wide where the training set is short (few excesses) and vanishes as it
+    grows: the statistical uncertainty of the fit, not a hand-set factor."""
     finite = residuals[np.isfinite(residuals)]
     if finite.shape[0] == 0:
         return float(floor)
@@ -29,6 +36,11 @@ def tail_threshold(residuals: np.ndarray, p: float, tail_fraction: float, floor:
     u = float(np.quantile(finite, 1.0 - tail_fraction))
     excess = finite[finite > u] - u
     beta = float(excess.mean()) if excess.shape[0] else 0.0
+    if confidence > 0.0 and excess.shape[0]:
+        from scipy.stats import chi2
+
+        dof = 2 * excess.shape[0]
+        beta *= dof / float(chi2.ppf(1.0 - confidence, dof))
     fitted = u + beta * math.log(tail_fraction / p)
     return float(max(fitted, top, floor))
 
@@ -38,5 +50,5 @@ def fit_tolerance(residuals: np.ndarray, settings: FitSettings, quantile: float,
     """The profile's way to a tolerance: tail fit, or the paper's quantile times a scale."""
     if settings.tail:
         return tail_threshold(residuals, settings.false_alarm_per_frame,
-                              settings.tail_fraction, floor)
+                              settings.tail_fraction, floor, settings.tail_confidence)
     return tolerance(residuals, quantile, scale, floor)
