@@ -26,6 +26,7 @@ from simdat_ids.rules.frame_view import FrameView, ScalarSignal
 from simdat_ids.rules.integrity_stream import IntegrityStream
 from simdat_ids.rules.kinematic_stream import KinematicStream, Latest
 from simdat_ids.rules.periodicity_stream import AlertRow, PeriodicityStream
+from simdat_ids.rules.range_rule import batch_novelty
 from simdat_ids.rules.range_stream import RangeStream
 from simdat_ids.rules.secoc_rule import SecOcChecker
 
@@ -58,6 +59,7 @@ class FrameStream:
         self._last: dict[int, FrameView] = {}
         self._env: int | None = None  # the monotone envelope of the times so far [ns]
         self._grid = grid
+        self._range_model = model.range
         if grid is not None:
             clock = grid.model
             self._clock = {k: c for c, k in enumerate(clock.keys.tolist())}
@@ -128,7 +130,9 @@ class FrameStream:
         if self._grid is not None:
             sel = np.array(grid_rows, np.int64)
             code = np.array([self._clock[keys[r]] for r in grid_rows], np.int64)
+            # Of two frames in one slot the more novel is the extra (rules/clock_offset.py).
+            novelty = batch_novelty(batch.key[sel], batch.data[sel], self._range_model)
             grids.append(self._grid.feed(sel + index_offset, code,
                                          np.array(grid_env, np.int64), batch.time_ns[sel],
-                                         batch.arbitration_id[sel].astype(np.int64)))
+                                         batch.arbitration_id[sel].astype(np.int64), novelty))
         return alerts, grids

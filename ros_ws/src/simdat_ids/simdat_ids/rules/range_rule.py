@@ -146,13 +146,18 @@ def novel_bytes(data: np.ndarray, code: np.ndarray, low: np.ndarray, high: np.nd
 def frame_novelty(feat: Features, model: RangeModel) -> np.ndarray | None:
     """Per frame of ``feat``, its bytes outside the trained states (0 for unknown ids);
     None when the model has no byte-state check."""
+    return batch_novelty(feat.key, feat.batch.data, model)
+
+
+def batch_novelty(key: np.ndarray, data: np.ndarray, model: RangeModel) -> np.ndarray | None:
+    """Per frame (id keys, payload bytes), its bytes outside the trained states (0 for
+    unknown ids); None when the model has no byte-state check."""
     if not 0 < model.novel_bytes_min <= 8:
         return None
-    code = codes(feat.key, model.keys)
+    code = codes(key, model.keys)
     out = np.zeros(code.shape[0], np.int64)
     known = np.nonzero(code >= 0)[0]
-    out[known] = novel_bytes(feat.batch.data[known], code[known], model.byte_low,
-                             model.byte_high)
+    out[known] = novel_bytes(data[known], code[known], model.byte_low, model.byte_high)
     return out
 
 
