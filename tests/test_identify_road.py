@@ -29,8 +29,8 @@ needs_road = pytest.mark.skipif(not (ROAD / 'metadata.json').is_file(),
 
 # (TPR, FPR, FP, false events) of the identified profile, own benign start.
 PINNED = {
-    'correlated_signal_attack_1': (1.0, 0.00123, 66, 14),
-    'fuzzing_attack_1': (0.9932, 0.00077, 27, 12),
+    'correlated_signal_attack_1': (1.0, 0.00118, 63, 14),
+    'fuzzing_attack_1': (0.9932, 0.00062, 22, 12),
     'reverse_light_off_attack_1': (1.0, 0.00008, 2, 1),
 }
 
