@@ -248,8 +248,11 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
     demand = Demand(sc.window_s if sc is not None else 1.0, state.pedal,
                     len(sc.demand) if sc is not None else 0)
     if cin is not None and cause is not None:
-        p_ns_l = cin.sample_ns[idx].tolist()
+        p_ns = cin.sample_ns[idx]
+        p_ns_l = p_ns.tolist()
         p_v_l = cin.value[idx].tolist()
+        # Events whose latest samples differ from the previous event's (the rest push none).
+        new_l = np.concatenate([[True], (p_ns[1:] != p_ns[:-1]).any(axis=1)]).tolist()
         active_l = cin.active[idx].tolist()
         coast_l = shift_cause.coast_bits(eng, events.omega_wheel[idx], cause.coast_max_radps)
         lines_l = ((events.omega_wheel[idx, None] * np.array(eng.overall_ratios)[None, :]
@@ -258,7 +261,7 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
         min_strength = cause.min_strength
     for k in range(idx.shape[0]):
         t = t_l[k]
-        if cin is not None:
+        if cin is not None and new_l[k]:
             demand.push(p_ns_l[k], p_v_l[k], t)
         key = rep_l[k] * 64 + tgt_l[k] if has_gear else -1
         if key != gear_key:

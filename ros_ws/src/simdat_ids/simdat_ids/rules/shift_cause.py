@@ -134,7 +134,7 @@ class Demand:
     def push(self, t_ns: list[int], values: list[float], now_ns: int) -> None:
         """The latest sample of each signal as of ``now_ns`` (later ones are not pushed)."""
         for rise, t, v in zip(self._rises, t_ns, values, strict=True):
-            if t <= now_ns:
+            if rise.last_ns < t <= now_ns:
                 rise.push(t, v)
 
     def at(self, t_ns: int) -> list[float]:
