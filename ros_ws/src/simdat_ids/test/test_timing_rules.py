@@ -119,6 +119,9 @@ def test_tail_confidence_margin_shrinks_as_the_training_set_grows() -> None:
     assert PROFILE.fit.tail_confidence == 0.0
     with pytest.raises(ProfileError, match=r'fit.tail_confidence must be in \[0, 1\)'):
         parse_fit({'tail_confidence': 1.0}, 'p.yaml')
+    assert parse_fit({'clock_drift': True}, 'p.yaml').clock_drift
+    with pytest.raises(ProfileError, match=r'fit.clock_drift must be bool'):
+        parse_fit({'clock_drift': 'yes'}, 'p.yaml')
 
 
 def test_fit_section_defaults_and_one_line_errors() -> None:

@@ -14,6 +14,10 @@ Keys (all optional; without the section a profile keeps the paper's calibration)
       offset_block_s: 0.5           # clock_offset: the grid is re-estimated every block [s]
       event_gap_s: 1.0              # alerts of one rule on one id closer than this are one
                                     # alert event [s]
+      clock_drift: false            # clock_offset: the CUSUM of each id's grid phase steps
+                                    # (a masquerading ECU on another clock); fitted only by
+                                    # training on several captures, kept per id where it
+                                    # raises no alarm on a capture left out
 
 Parsed here (not in profile.py) so the profile schema can take the section as it is.
 """
@@ -40,6 +44,7 @@ class FitSettings:
     periodicity: str = 'inter_arrival'
     offset_block_s: float = 0.5
     event_gap_s: float = 1.0
+    clock_drift: bool = False
 
     @property
     def tail(self) -> bool:
@@ -50,6 +55,7 @@ class FitSettings:
 _KEYS = {
     'method': str, 'false_alarm_per_frame': float, 'tail_fraction': float,
     'tail_confidence': float, 'periodicity': str, 'offset_block_s': float, 'event_gap_s': float,
+    'clock_drift': bool,
 }
 
 
@@ -66,7 +72,7 @@ def parse_fit(doc: Any, where: str) -> FitSettings:
             raise ProfileError(f'{where}: fit.{key}: unknown key (known: {", ".join(_KEYS)})')
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
-        if not isinstance(value, kind) or isinstance(value, bool):
+        if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
             raise ProfileError(f'{where}: fit.{key} must be {kind.__name__}, got {value!r}')
         values[str(key)] = value
     settings = FitSettings(**values)

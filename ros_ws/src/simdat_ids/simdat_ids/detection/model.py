@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -165,8 +165,10 @@ def vars_of(obj: Any) -> dict[str, Any]:
 
 def _arrays(obj: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for k in obj.__dataclass_fields__:
+    for k, spec in obj.__dataclass_fields__.items():
         v = getattr(obj, k)
+        if v is None and spec.default is None:
+            continue  # an optional part the model does not have: no key (older files match)
         if isinstance(v, np.ndarray):
             out[k] = {'dtype': v.dtype.str, 'shape': list(v.shape), 'values': v.ravel().tolist()}
         elif isinstance(v, tuple):
@@ -178,7 +180,9 @@ def _arrays(obj: Any) -> dict[str, Any]:
 
 def _unarrays(cls: Any, doc: dict[str, Any]) -> Any:
     kwargs: dict[str, Any] = {}
-    for k in cls.__dataclass_fields__:
+    for k, spec in cls.__dataclass_fields__.items():
+        if k not in doc and spec.default is not MISSING:
+            continue  # a field added later, with its default (an older model file)
         v = doc[k]
         if isinstance(v, dict) and 'dtype' in v:
             arr = np.array(v['values'], dtype=np.dtype(v['dtype']))

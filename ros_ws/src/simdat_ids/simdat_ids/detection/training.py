@@ -5,7 +5,8 @@ ranges and spreads see the segments appended, each starting ``SEGMENT_GAP_NS`` a
 previous one ended, and each segment is one fold of the rules' cross-validation (the
 byte-state threshold: states fitted on the other captures); the clock-offset grid is fitted
 per segment (a grid's phase belongs to one capture) and merged: an id is checked when every
-segment that has it found a grid, with the widest tolerances.
+segment that has it found a grid, with the widest tolerances; the drift check (phase-step
+statistics) is kept on the ids where it raised no alarm on any capture left out of training.
 """
 
 from __future__ import annotations
@@ -68,9 +69,39 @@ def merge_grids(models: Sequence[clock_offset.ClockOffsetModel]) -> clock_offset
                 periods[p].append(per)
     period = np.array([float(np.median(p)) if p else 1.0 for p in periods])
     periodic &= seen & np.array([bool(p) for p in periods])
+    # The widest phase-step sigma of the segments that could estimate one (drift check).
+    # The mean step is relative to the period it was measured with: each segment's becomes
+    # the step its true period (segment period + mean step per block's slots) makes on the
+    # merged period, less the segment's median over ids (the common mode, as the tracker
+    # removes it), averaged over the segments.
+    sigma = np.full((len(models), n), np.nan)
+    mean = np.full((len(models), n), np.nan)
+    block_s = models[0].block_s
+    for row, m in enumerate(models):
+        if m.step_sigma_s is None or m.step_mean_s is None:
+            continue
+        pos = codes(m.keys, keys)
+        true_period = m.period_s + m.step_mean_s * m.period_s / block_s
+        step = (true_period - period[pos]) * block_s / period[pos]
+        ok = np.isfinite(step) & np.isfinite(m.step_sigma_s)
+        if ok.any():
+            step = step - float(np.median(step[ok]))
+        sigma[row, pos] = np.where(ok, m.step_sigma_s, np.nan)
+        mean[row, pos] = np.where(ok, step, np.nan)
+    has = np.isfinite(sigma).any(axis=0) & periodic
+    step_sigma = np.full(n, np.nan)
+    step_mean = np.full(n, np.nan)
+    step_sigma[has] = np.nanmax(sigma[:, has], axis=0)
+    step_mean[has] = np.nanmean(mean[:, has], axis=0)
+    step_spread = np.full(n, np.nan)
+    step_spread[has] = np.nanmax(np.abs(mean[:, has] - step_mean[has]), axis=0)
     # Merged tolerances are wider: a slot's width is re-checked by the detector's own rule.
+    if not any(m.step_sigma_s is not None for m in models):  # no drift check trained
+        return clock_offset.ClockOffsetModel(keys, period, early, late, periodic,
+                                             models[0].block_s, one & periodic)
     return clock_offset.ClockOffsetModel(keys, period, early, late, periodic,
-                                         models[0].block_s, one & periodic)
+                                         models[0].block_s, one & periodic, step_mean,
+                                         step_sigma, step_spread)
 
 
 def calibrate_segments(segments: Sequence[Segment], profile: Profile) -> Model:
@@ -88,6 +119,33 @@ def calibrate_segments(segments: Sequence[Segment], profile: Profile) -> Model:
                       digest.hexdigest(), fold=fold)
     if model.clock_offset is None:
         return model
-    grids = [clock_offset.calibrate(Features.of(s.frames), profile) for s in segments]
-    return replace(model, clock_offset=merge_grids(grids))
+    feats = [Features.of(s.frames) for s in segments]
+    grids = [clock_offset.calibrate(f, profile, drift=profile.fit.clock_drift) for f in feats]
+    return replace(model, clock_offset=drift_validated(merge_grids(grids), grids, feats))
+
+
+DRIFT_DETAIL = 'clock drift vs trained grid [CUSUM sigma]'
+
+
+def drift_validated(merged: clock_offset.ClockOffsetModel,
+                    grids: Sequence[clock_offset.ClockOffsetModel], feats: Sequence[Features]
+                    ) -> clock_offset.ClockOffsetModel:
+    """The merged model with the drift check kept only on ids that raise no drift alarm on
+    any training capture left out of the training (grids merged from the others, tracked
+    over the left-out capture's frames): an id whose phase steps do not carry over from one
+    capture to another (its ECU's skew moves with temperature, say) is not drift-checked.
+    This is a decision on the training captures only, like the byte-state threshold."""
+    if merged.step_sigma_s is None:
+        return merged
+    bad = np.zeros(merged.keys.shape[0], bool)
+    for i, feat in enumerate(feats):
+        held = merge_grids([g for j, g in enumerate(grids) if j != i])
+        cols = clock_offset.check(feat, held)
+        if DRIFT_DETAIL not in cols.details:
+            continue
+        rows = cols.frame_index[cols.detail_code == cols.details.index(DRIFT_DETAIL)]
+        alarmed = np.unique(feat.key[rows])
+        bad[codes(alarmed, merged.keys)] = True
+    sigma = np.where(bad, np.nan, merged.step_sigma_s)
+    return replace(merged, step_sigma_s=sigma)
 

@@ -19,8 +19,18 @@ jitter), every frame is judged by its offset from the nearest slot of its id's g
   whose tolerances reach half a period has no usable grid and is not checked;
 - when a block holds frames of an id but none within a quarter period, the grid is acquired
   again on the next block (the ECU's schedule jumped);
-- two frames of an id closer than a period less both tolerances share a slot: the one farther
-  from the grid is flagged (unless the id did that in training).
+- two frames of an id closer than a period less both tolerances share a slot: the one with
+  more bytes outside their trained states is flagged, on a tie the one farther from the grid
+  (unless the id did that in training);
+- clock drift (Cho & Shin's accumulated offset, by blocks): the grid's phase step of each
+  block is 0 on average for the ECU the period was trained on (the period includes its
+  skew) with a trained sigma per id; a two-sided CUSUM of the steps in sigma (allowance
+  ``DRIFT_K``, each block clipped to ``DRIFT_CLIP``, decision interval ``DRIFT_H`` for an
+  in-control run length of ``DRIFT_ARL_BLOCKS``) alarms when an id's frames come from a
+  clock of another skew, e.g. a masquerading ECU that keeps the period and stays on the
+  grid the tracker follows; while it alarms every frame of the id is alerted (hysteresis:
+  the CUSUM is capped at ``DRIFT_H + DRIFT_CLIP``, so the alarm ends a few blocks after the
+  drift does).
 
 A frame an attacker adds between two genuine ones lands off the grid and is flagged, while the
 genuine frames keep their slots and stay quiet; an ECU running on another clock drifts off the
@@ -31,6 +41,7 @@ per tick in the loop (same alerts; an acquiring id's frames are judged when its 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,6 +62,35 @@ from simdat_ids.rules.thresholds import tail_threshold
 
 POOL_MIN_FRAMES = 200  # ids with this many training frames set the bus-wide floor
 
+# Clock drift (module doc), chosen without data: a two-sided CUSUM (Page, Biometrika 1954) on
+# each block's phase step in units of the id's training sigma, with the allowance for a drift
+# of one sigma per block, each block's contribution clipped (a schedule step, a frame pair,
+# is not a drift) and the decision interval for an in-control average run length of 1e5
+# blocks per id (~14 h at 0.5 s blocks; Siegmund's approximation).
+DRIFT_K = 0.5
+DRIFT_CLIP = 3.0
+DRIFT_ARL_BLOCKS = 1e5
+DRIFT_MIN_BLOCKS = 10  # training blocks an id needs for its step sigma (else not checked)
+DRIFT_MIN_SIGMA_S = 1e-6  # the timestamp resolution of a candump log
+
+
+def cusum_interval(k: float, arl: float) -> float:
+    """Decision interval h of a one-sided CUSUM with allowance ``k`` [sigma] whose in-control
+    average run length is ``arl`` (Siegmund: ARL = (exp(2kb) - 2kb - 1) / (2k^2), b = h +
+    1.166), by bisection."""
+    lo, hi = 0.0, 100.0
+    for _ in range(100):
+        h = 0.5 * (lo + hi)
+        b = 2 * k * (h + 1.166)
+        if (math.exp(b) - b - 1) / (2 * k * k) < arl:
+            lo = h
+        else:
+            hi = h
+    return 0.5 * (lo + hi)
+
+
+DRIFT_H = cusum_interval(DRIFT_K, DRIFT_ARL_BLOCKS)
+
 
 @dataclass(frozen=True, eq=False)
 class ClockOffsetModel:
@@ -64,16 +104,26 @@ class ClockOffsetModel:
     periodic: np.ndarray
     block_s: float
     one_per_slot: np.ndarray  # per id: training never had two frames within one slot
+    # per id: mean and sigma of its grid's phase step per block in training, less the
+    # block's common mode [s] (NaN: drift unchecked)
+    step_mean_s: np.ndarray | None = None
+    step_sigma_s: np.ndarray | None = None
+    # per id: how far the mean step differed between training captures [s] (their ECUs'
+    # skews move a little from capture to capture); added to the CUSUM's allowance
+    step_spread_s: np.ndarray | None = None
 
 
-def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.ndarray
-                  ) -> np.ndarray:
+def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.ndarray,
+                  steps: np.ndarray | None = None) -> np.ndarray:
     """One tracking block: offsets [s] of its frames (relative times ``t`` [s], id codes
     ``c``, all >= 0) from the grids; ``phase`` [s] (per id, NaN = not acquired) is moved to
-    the grids after the block, in place. Ids without a phase acquire it from this block."""
+    the grids after the block, in place. Ids without a phase acquire it from this block.
+    ``steps`` (per id, optional) receives how far each locked id's grid moved [s] (NaN where
+    it was acquired, lost or had no frame)."""
     k = period_s.shape[0]
     period = period_s[c]
     new = np.isnan(phase[c])
+    acquired = np.bincount(c[new], None, k) > 0
     if new.any():
         ang = 2 * np.pi * (t[new] / period[new])
         cs = np.bincount(c[new], np.cos(ang), k)
@@ -82,13 +132,18 @@ def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.
         phase[got] = np.arctan2(sn[got], cs[got]) / (2 * np.pi) * period_s[got]
     r = slot_offsets(t, c, phase, period_s)
     # The grid follows every frame within a quarter period of it (a schedule that moves
-    # by more than the alert tolerance is followed, not alerted on forever); a frame an
-    # attacker puts at random times has a zero-mean offset there.
+    # by more than the alert tolerance is followed, not alerted on forever), one per slot:
+    # a frame an attacker puts at random times has a zero-mean offset there, and a second
+    # frame in a slot does not pull the grid off the genuine one.
     ok = (np.abs(r) <= period / 4) & nearest_in_slot(t, c, r, period)
     total = np.bincount(c[ok], r[ok], k)
     count = np.bincount(c[ok], None, k)
     upd = count > 0
-    phase[upd] += total[upd] / count[upd]
+    step = np.full(k, np.nan)
+    step[upd] = total[upd] / count[upd]
+    phase[upd] += step[upd]
+    if steps is not None:
+        steps[:] = np.where(acquired, np.nan, step)
     # Keep the reference slot near the block's end: a period error then never adds up.
     phase[upd] += period_s[upd] * np.rint((t[-1] - phase[upd]) / period_s[upd])
     # A block whose frames of an id all missed the grid: the ECU's schedule jumped (a
@@ -129,12 +184,13 @@ def relative_s(time_ns: np.ndarray, base_ns: int) -> np.ndarray:
     return (time_ns - base_ns) * 1e-9
 
 
-def grid_offsets(time_ns: np.ndarray, code: np.ndarray, period_s: np.ndarray, block_s: float
-                 ) -> np.ndarray:
+def grid_offsets(time_ns: np.ndarray, code: np.ndarray, period_s: np.ndarray, block_s: float,
+                 steps: list[np.ndarray] | None = None) -> np.ndarray:
     """Offset of every frame from its id's tracked grid [s] (NaN where ``code`` < 0).
 
     ``time_ns`` must be non-decreasing. Each id acquires its grid in its first block from the
     circular mean of that block's frames (and again after a block that missed it).
+    ``steps`` (optional) receives, per block, how far each id's grid moved [s] (NaN: no step).
     """
     n = time_ns.shape[0]
     k = period_s.shape[0]
@@ -150,7 +206,10 @@ def grid_offsets(time_ns: np.ndarray, code: np.ndarray, period_s: np.ndarray, bl
     starts = np.concatenate([[0], edges])
     stops = np.concatenate([edges, [sel.shape[0]]])
     for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
-        out[sel[a:b]] = block_offsets(rel[a:b], c_all[a:b], phase, period_s)
+        step = None if steps is None else np.full(k, np.nan)
+        out[sel[a:b]] = block_offsets(rel[a:b], c_all[a:b], phase, period_s, step)
+        if steps is not None and step is not None:
+            steps.append(step)
     return out
 
 
@@ -170,8 +229,10 @@ def _period(t_ns: np.ndarray) -> float:
     return float(np.polyfit(slot, t, 1)[0])
 
 
-def calibrate(feat: Features, profile: Profile) -> ClockOffsetModel:
-    """Period, phase and offset tolerances per id from benign training frames."""
+def calibrate(feat: Features, profile: Profile, drift: bool = False) -> ClockOffsetModel:
+    """Period, phase and offset tolerances per id from benign training frames; with
+    ``drift`` also the phase-step statistics of the drift check (which only a training set
+    of several captures can validate: detection/training.py)."""
     fit = profile.fit
     keys = np.unique(feat.key)
     code = codes(feat.key, keys)
@@ -191,7 +252,8 @@ def calibrate(feat: Features, profile: Profile) -> ClockOffsetModel:
         periodic[c] = p > 0 and jitter <= profile.aperiodic_jitter_fraction * p
     half = period / 2
     checked = np.where(periodic[code], code, -1)
-    offsets = grid_offsets(feat.time_ns, checked, period, fit.offset_block_s)
+    steps: list[np.ndarray] = []
+    offsets = grid_offsets(feat.time_ns, checked, period, fit.offset_block_s, steps)
     p_fa, frac, conf = fit.false_alarm_per_frame, fit.tail_fraction, fit.tail_confidence
     own_early = np.zeros(n)
     own_late = np.zeros(n)
@@ -212,7 +274,41 @@ def calibrate(feat: Features, profile: Profile) -> ClockOffsetModel:
     for c in np.nonzero(periodic)[0].tolist():
         gaps = np.diff(feat.time_ns[order[bounds[c] : bounds[c + 1]]]) * 1e-9
         one[c] = bool(gaps.min() >= period[c] - early[c] - late[c])
-    return ClockOffsetModel(keys, period, early, late, periodic, fit.offset_block_s, one)
+    mean, sigma = step_statistics(steps, periodic) if drift else (None, None)
+    return ClockOffsetModel(keys, period, early, late, periodic, fit.offset_block_s, one,
+                            mean, sigma)
+
+
+def common_mode_removed(step: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """One block's phase steps [s] per id less their median over the ids the drift check
+    covers (``sigma`` finite): the log's own clock (a capture host's, disciplined by NTP)
+    moves every id's grid alike, an ECU on another clock moves only its own ids."""
+    use = np.isfinite(step) & np.isfinite(sigma)
+    if not use.any():
+        return step
+    return step - float(np.median(step[use]))
+
+
+def step_statistics(steps: list[np.ndarray], periodic: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Per id: the mean and standard deviation [s] of its grid's phase steps over the
+    training blocks, common mode removed (NaN with fewer than DRIFT_MIN_BLOCKS steps or for
+    an unchecked id). The mean is what the period estimate left (a slow id with a missed or
+    doubled frame in training), the sigma the noise the CUSUM is scaled by."""
+    n = periodic.shape[0]
+    if not steps:
+        return np.full(n, np.nan), np.full(n, np.nan)
+    table = np.vstack(steps)
+    every = np.where(periodic, 1.0, np.nan)
+    table = np.vstack([common_mode_removed(row, every) for row in table])
+    count = np.isfinite(table).sum(axis=0)
+    mean = np.full(n, np.nan)
+    sigma = np.full(n, np.nan)
+    ok = periodic & (count >= DRIFT_MIN_BLOCKS)
+    if ok.any():
+        mean[ok] = np.nanmean(table[:, ok], axis=0)
+        sigma[ok] = np.maximum(np.nanstd(table[:, ok], axis=0, ddof=1), DRIFT_MIN_SIGMA_S)
+    return mean, sigma
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,6 +351,16 @@ class GridTracker:
         self._last_off = np.zeros(k, bool)
         self._last_extra = np.zeros(k, bool)
         self._last_novel = np.zeros(k, np.int64)
+        # Clock drift: the two one-sided CUSUMs of each id's phase steps [sigma] and the
+        # score a frame judged now is alerted with (0: no drift alarm).
+        sigma, mean = model.step_sigma_s, model.step_mean_s
+        self._sigma = np.full(k, np.nan) if sigma is None or mean is None else sigma
+        self._mean = np.zeros(k) if mean is None else mean
+        spread = np.zeros(k) if model.step_spread_s is None else model.step_spread_s
+        self._allow = DRIFT_K + np.nan_to_num(spread / self._sigma)
+        self._cusum_up = np.zeros(k)
+        self._cusum_down = np.zeros(k)
+        self._drift = np.zeros(k)
 
     def feed(self, ref: np.ndarray, code: np.ndarray, env_ns: np.ndarray, time_ns: np.ndarray,
              arbitration_id: np.ndarray, novelty: np.ndarray | None = None) -> GridAlerts:
@@ -285,7 +391,7 @@ class GridTracker:
                     r = slot_offsets(t[now], c[now], self._phase, self.model.period_s)
                     judged.append((ref[a:b][now], c[now], r, env_ns[a:b][now],
                                    time_ns[a:b][now], arbitration_id[a:b][now],
-                                   novelty[a:b][now]))
+                                   novelty[a:b][now], self._drift[c[now]]))
         return self._judge(judged)
 
     def finish(self) -> GridAlerts:
@@ -298,14 +404,32 @@ class GridTracker:
         t = np.concatenate([p[0] for p in self._open])
         c = np.concatenate([p[1] for p in self._open])
         acquiring = np.isnan(self._phase)[c]
-        r = block_offsets(t, c, self._phase, self.model.period_s)
+        step = np.full(self._phase.shape[0], np.nan)
+        r = block_offsets(t, c, self._phase, self.model.period_s, step)
+        self._track_drift(step)
         waiting = self._waiting
         self._open, self._waiting, self._block = [], [], None
         if not waiting:
             return []
         ref, code, env, ns, ids, nov = (np.concatenate([w[i] for w in waiting])
                                         for i in range(6))
-        return [(ref, code, r[acquiring], env, ns, ids, nov)]
+        return [(ref, code, r[acquiring], env, ns, ids, nov, np.zeros(ref.shape[0]))]
+
+    def _track_drift(self, step: np.ndarray) -> None:
+        # A grid acquired or lost starts its CUSUMs afresh; an id without frames keeps them.
+        lost = np.isnan(self._phase)
+        z = (common_mode_removed(step, self._sigma) - self._mean) / self._sigma
+        ok = np.isfinite(z)
+        z = np.clip(z[ok], -DRIFT_CLIP, DRIFT_CLIP)
+        allow = self._allow[ok]
+        cap = DRIFT_H + DRIFT_CLIP  # the alarm ends within a few blocks after the drift
+        self._cusum_up[ok] = np.minimum(np.maximum(self._cusum_up[ok] + z - allow, 0.0), cap)
+        self._cusum_down[ok] = np.minimum(np.maximum(self._cusum_down[ok] - z - allow, 0.0),
+                                          cap)
+        self._cusum_up[lost] = 0.0
+        self._cusum_down[lost] = 0.0
+        score = np.maximum(self._cusum_up, self._cusum_down)
+        self._drift = np.where(score >= DRIFT_H, score, 0.0)
 
     def _judge(self, parts: list[tuple[np.ndarray, ...]]) -> GridAlerts:
         m = self.model
@@ -313,16 +437,21 @@ class GridTracker:
         if not parts:
             e = np.zeros(0, np.int64)
             return GridAlerts(e, e, e, out.build())
-        ref, c, r, env, ns, ids, nov = (np.concatenate([p[i] for p in parts]) for i in range(7))
+        ref, c, r, env, ns, ids, nov, drift = (np.concatenate([p[i] for p in parts])
+                                               for i in range(8))
         if len(parts) > 1:
             order = np.argsort(ref, kind='stable')
-            ref, c, r, env, ns, ids, nov = (x[order] for x in (ref, c, r, env, ns, ids, nov))
+            ref, c, r, env, ns, ids, nov, drift = (x[order] for x in (ref, c, r, env, ns, ids,
+                                                                      nov, drift))
         n = ref.shape[0]
         early = np.nonzero(r < -m.early_tol_s[c])[0]
         late = np.nonzero(r > m.late_tol_s[c])[0]
         out.add(early, -r[early], m.early_tol_s[c[early]], SEVERITY_MEDIUM,
                 'early vs clock grid [s]')
         out.add(late, r[late], m.late_tol_s[c[late]], SEVERITY_LOW, 'late vs clock grid [s]')
+        drifting = np.nonzero(drift > 0)[0]
+        out.add(drifting, drift[drifting], DRIFT_H, SEVERITY_MEDIUM,
+                'clock drift vs trained grid [CUSUM sigma]')
         off = np.zeros(n, bool)
         off[early] = True
         off[late] = True
