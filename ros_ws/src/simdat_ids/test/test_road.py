@@ -10,7 +10,7 @@ import pytest
 
 from simdat_ids.cli import main as ids_main
 from simdat_ids.cli.eval import main
-from simdat_ids.cli.road_table import evaluations
+from simdat_ids.cli.road_table import evaluations, markdown
 from simdat_ids.evaluation.log_eval import LogEvaluation
 
 
@@ -180,3 +180,13 @@ def test_cli_json(capsys) -> None:  # type: ignore[no-untyped-def]
     assert rng['alert_events'] == 1 and rng['false_alert_events'] == 0
     assert set(rng) >= {'precision', 'latency_s', 'alerts', 'frames_scored'}
     assert doc['false_alert_events_per_10_min'] == 0.0
+
+
+def test_readme_table_is_the_commands_output(table: dict[tuple[str, str], LogEvaluation]
+                                             ) -> None:
+    # The README's IDS-on-ROAD table is `simdat ids road-table ../shared/data/road`, line for
+    # line (regenerate it with that command when a figure moves).
+    readme = (Path(__file__).resolve().parents[4] / 'README.md').read_text().splitlines()
+    rows = [(capture, name, ev) for (capture, name), ev in table.items()]
+    for line in markdown(rows).splitlines():
+        assert line in readme, line

@@ -38,8 +38,12 @@ burst: {window_s: 0.1, count_margin: 2}
 # parameters below (1e-6 false alarms per frame and check, an order below the 0.01 % goal;
 # an exponential tail on the largest 10 %), the 0.5 s tracking block, the 1 s alert-event gap,
 # the burst window and count margin, min_frames and the aperiodic jitter fraction.
+# clock_drift (the CUSUM of each id's grid phase steps, rules/clock_offset.py) is off: with it
+# on, a model trained on two benign starts alarms on one id of the third capture's benign
+# start in two of the three cases (`python bench/clock_drift.py`: training data only), so it
+# would not carry over to captures of other days.
 fit: {method: tail, false_alarm_per_frame: 1.0e-6, tail_fraction: 0.1,
-      periodicity: clock_offset, offset_block_s: 0.5, event_gap_s: 1.0}
+      periodicity: clock_offset, offset_block_s: 0.5, event_gap_s: 1.0, clock_drift: false}
 kinematic:
   engine: {enabled: false}
   consistency_groups:
