@@ -152,6 +152,8 @@ def _inprocess(config: RunConfig) -> dict[str, Any]:
         from simdat_supervisor.lockstep.tick_phases import TickPhases
         phases = TickPhases(time.perf_counter)
         extra['phases'] = phases
+    if 'scenario' in inspect.signature(execute_run).parameters:  # as `simdat run` passes it
+        extra['scenario'] = scenario
     start, cpu_start = time.monotonic(), time.process_time()
     outcome = execute_run(config, InProcessTransport(cores), **extra)
     wall_s, cpu_s = time.monotonic() - start, time.process_time() - cpu_start

@@ -80,7 +80,7 @@ def read_run(path: str | Path) -> SimRun:
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
-    from simdat_vehicle.protocol.cdr_codec import MessageCatalog
+    from simdat_vehicle.protocol.cdr_codec import shared_catalog
 
     path = Path(path)
     doc = _manifest(path)
@@ -94,7 +94,7 @@ def read_run(path: str | Path) -> SimRun:
     mcaps = sorted((path / 'rosbag2').glob('*.mcap'))
     if not mcaps:
         raise RunFileError(f'{path}: no rosbag2/*.mcap recording')
-    catalog = MessageCatalog()
+    catalog = shared_catalog()
     # Typed columns, not lists of Python objects: a 30-min run has ~900 000 frames.
     times = array('q')
     ids = array('I')

@@ -8,6 +8,7 @@ Live runs are not reproducible by design: outside traffic and host timing enter 
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import sys
 import threading
@@ -130,7 +131,7 @@ def run_inprocess(config: RunConfig) -> dict[str, Any]:
             progress.update(commit.world.tick + 1)
 
         start = time.monotonic()  # wall time for the summary only
-        outcome = execute_run(config, transport, on_commit)
+        outcome = execute_run(config, transport, on_commit, scenario=scenario)
     finally:
         for core in cores.values():  # the Live Mode bus holds a socket
             close = getattr(core, 'close', None)
@@ -222,6 +223,9 @@ def run(args: argparse.Namespace) -> int:
         load_signing_key(args.sign_key)   # a bad key fails now, not after the run
     if config.mode == 'inprocess':
         summary = run_inprocess(config)
+        # The run's models, backend and recorder hold reference cycles: free them now, so
+        # the end-of-run scoring below reuses their memory instead of adding to the peak.
+        gc.collect()
     else:
         domain_id = args.domain_id if args.domain_id is not None else default_domain_id()
         summary = run_lockstep(config, domain_id, args.quiet)

@@ -19,7 +19,7 @@ from simdat_supervisor.recording.parquet_writer import PARQUET_OPTIONS, ROW_GROU
 from simdat_supervisor.recording.rosbag2_writer import Rosbag2Writer, TopicQos, recording_options
 from simdat_supervisor.recording.tables import RunTables
 from simdat_supervisor.run.clients import ClientSpec
-from simdat_vehicle.protocol.cdr_codec import MessageCatalog
+from simdat_vehicle.protocol.cdr_codec import MessageCatalog, shared_catalog
 from simdat_vehicle.protocol.step import StepResult
 from simdat_vehicle.protocol.world import WorldState
 
@@ -72,7 +72,7 @@ class RunRecorder:
     def __init__(self, run_dir: Path, clients: tuple[ClientSpec, ...],
                  catalog: MessageCatalog | None = None, *,
                  run_info: Mapping[str, str] | None = None, tables: bool = True) -> None:
-        self.catalog = catalog or MessageCatalog()
+        self.catalog = catalog or shared_catalog()
         self.bag = Rosbag2Writer(run_dir / BAG_FOLDER)
         if run_info:  # scenario, seed, ...: lets `simdat recover` rebuild the manifest
             self.bag.add_run_info(dict(run_info))

@@ -6,10 +6,12 @@ The recording is finalised on every exit path (done, stall abort, Ctrl-C): the M
 
 from __future__ import annotations
 
+import gc
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from simdat_ids.attacks.catalogue import bus_off_schedule, parse_attacks
 from simdat_ids.errors import IdsError
@@ -194,10 +196,13 @@ def make_bus(config: RunConfig, scenario: ScenarioConfig) -> tuple[
 def execute_run(config: RunConfig, transport: Transport,
                 on_commit: Callable[[Commit], None] | None = None,
                 guard: InterruptGuard | None = None,
-                phases: TickPhases | None = None) -> RunOutcome:
+                phases: TickPhases | None = None,
+                scenario: ScenarioConfig | None = None) -> RunOutcome:
     """Run ``config`` through ``transport``; the recording is finalised on every exit path.
 
     ``phases`` (a benchmark's) collects the supervisor's wall time per phase of the tick.
+    ``scenario``: ``load_run_scenario(config)`` when the caller has it already (it built the
+    clients from it); loading and checking it again costs ~40 ms.
 
     SIGINT / SIGTERM stop the run at the next tick boundary (``guard``; give the one the
     transport polls while it waits): the manifest then says ``complete: false`` with the
@@ -205,7 +210,7 @@ def execute_run(config: RunConfig, transport: Transport,
     """
     guard = guard if guard is not None else InterruptGuard()
     config = config.validated()
-    scenario = load_run_scenario(config)
+    scenario = scenario if scenario is not None else load_run_scenario(config)
     specs = client_specs(config.clients)
     tick_period_ns, ticks = planned_ticks(config, scenario)
     run_dir = config.output_dir
@@ -235,7 +240,7 @@ def execute_run(config: RunConfig, transport: Transport,
         scenario_digest=run_scenario_digest(config),
         actor_clients=frozenset(spec.name for spec in specs if spec.actors), phases=phases)
     engine.bus_off_schedule = bus_off
-    with guard:
+    with guard, _setup_objects_frozen():
         try:
             engine.run(ticks, on_commit, guard.requested)
         except RunInterrupted:
@@ -253,6 +258,23 @@ def execute_run(config: RunConfig, transport: Transport,
     return RunOutcome(run_dir, ticks, recorder.ticks, tick_period_ns,
                       file_sha256(run_dir / BAG_FOLDER / recorder.bag.mcap_name),
                       recorder.stream_hashes(), guard.signal_name)
+
+
+@contextmanager
+def _setup_objects_frozen() -> Iterator[None]:
+    """The objects that exist when the ticks start (models, DBCs, the backend, imported
+    modules) moved out of the garbage collector's generations for the run, then back.
+
+    A full collection otherwise walks all of them every time one is due during the run:
+    ~5 % of an in-process tick (issue 14). Objects are still freed by reference counting;
+    only cycles among them wait for the first collection after the run. Recorded bytes do
+    not depend on when the collector runs.
+    """
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def _finish_manifest(run_dir: Path, fields: dict[str, Any], config: RunConfig, ticks: int,

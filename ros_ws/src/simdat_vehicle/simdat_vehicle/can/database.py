@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
-from typing import Mapping
+from typing import Any, Mapping
 
 import cantools
 from cantools.database.can import Database, Message
@@ -154,6 +155,18 @@ def _spec(message: Message, definitions: Mapping[str, object]) -> MessageSpec:
     )
 
 
+@functools.lru_cache(maxsize=8)
+def _parsed_dbc(text: str, strict: bool) -> Any:
+    """A packaged DBC's text parsed by cantools, once per process per (text, strict).
+
+    Every ECU core, the attacker and the run's checks load the preset's DBC; parsing it costs
+    ~15 ms each time, and nothing changes a parsed database (each VehicleNetwork keeps its
+    own message specs), so the parse is shared. Keyed by the text: an edited file is parsed
+    anew.
+    """
+    return cantools.database.load_string(text, 'dbc', strict=strict)
+
+
 class VehicleNetwork:
     """The DBC of the vehicle, with per-message schedules and E2E protection."""
 
@@ -172,7 +185,7 @@ class VehicleNetwork:
         try:
             if path is None:
                 ref = resources.files('simdat_vehicle').joinpath('dbc/simdat_vehicle.dbc')
-                loaded, source = cantools.database.load_string(ref.read_text(), 'dbc'), ref.name
+                loaded, source = _parsed_dbc(ref.read_text(), True), ref.name
             else:
                 loaded, source = cantools.database.load_file(str(path)), str(path)
         except (OSError, cantools.database.UnsupportedDatabaseFormatError) as err:
@@ -192,8 +205,7 @@ class VehicleNetwork:
         """
         ref = resources.files('simdat_vehicle').joinpath(f'dbc/{can.dbc}')
         try:
-            loaded = cantools.database.load_string(ref.read_text(), 'dbc',
-                                                   strict=can.dbc == SIMDAT_DBC)
+            loaded = _parsed_dbc(ref.read_text(), can.dbc == SIMDAT_DBC)
         except (OSError, cantools.database.UnsupportedDatabaseFormatError) as err:
             raise NetworkError(f'{can.dbc}: cannot load CAN database: {err}') from err
         if not isinstance(loaded, Database):

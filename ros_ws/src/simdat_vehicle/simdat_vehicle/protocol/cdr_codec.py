@@ -35,6 +35,22 @@ def _simdat_msgs_dir() -> Path:
                              '(tools/env.sh) first') from err
 
 
+_SHARED: dict[Path | None, MessageCatalog] = {}
+
+
+def shared_catalog() -> MessageCatalog:
+    """This process's catalog of the installed simdat_msgs, built once.
+
+    Building one (a rosbags typestore of every Jazzy type plus ours) costs ~0.1 s, and a run
+    used to build one for its recorder and another to score itself; the catalog is not
+    changed after it is built (its plan caches only grow), so every user can share it.
+    """
+    catalog = _SHARED.get(None)
+    if catalog is None:
+        catalog = _SHARED[None] = MessageCatalog()
+    return catalog
+
+
 class MessageCatalog:
     """Message definitions, type hashes and serializers of every recorded type."""
 
