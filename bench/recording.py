@@ -1,7 +1,9 @@
 """Recording throughput, the recorder's share of tick time, and peak RSS vs run length.
 
-1. Share: a real in-process run (kinematic backend, 1 min simulated, all default clients);
-   ``RunRecorder.record_tick`` is timed inside the run.
+1. Share (``--share``: this part alone, and a JSON line): a real in-process run (kinematic
+   backend, 1 min simulated, all default clients); ``RunRecorder.record_tick`` and
+   ``RunRecorder.close`` (the last Parquet row groups, the MCAP summary) are timed inside the
+   run, wall and CPU (thread) time: the recorder's cost per tick is their sum over the ticks.
 2. Throughput and RSS: one child process per length (1, 10, 60 min simulated) drives
    ``RunRecorder`` directly with the ticks of a real 10 s drive, cycled with renumbered ticks
    and shifted times (a full 60 min in-process run takes ~9 min of simulation compute that
@@ -15,7 +17,7 @@
    (``serialize_rosbags``, the reference the equality tests compare with).
 Prints figures; asserts nothing (timings belong here, not in tests).
 
-    . tools/env.sh && python bench/recording.py [--chunks | --encoders]
+    . tools/env.sh && python bench/recording.py [--chunks | --encoders | --share]
 """
 
 from __future__ import annotations
@@ -263,6 +265,9 @@ def main() -> None:
         return
     if sys.argv[1:] == ['--encoders']:
         encoders()
+        return
+    if sys.argv[1:] == ['--share']:
+        print(json.dumps({'share': share()}))
         return
     encoders()
     share()
