@@ -248,21 +248,26 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
     demand = Demand(sc.window_s if sc is not None else 1.0, state.pedal,
                     len(sc.demand) if sc is not None else 0)
     if cin is not None and cause is not None:
-        p_ns = cin.sample_ns[idx]
-        p_ns_l = p_ns.tolist()
-        p_v_l = cin.value[idx].tolist()
+        p_ns = cin.sample_ns[first:]
         # Events whose latest samples differ from the previous event's (the rest push none).
-        new_l = np.concatenate([[True], (p_ns[1:] != p_ns[:-1]).any(axis=1)]).tolist()
-        active_l = cin.active[idx].tolist()
-        coast_l = shift_cause.coast_bits(eng, events.omega_wheel[idx], cause.coast_max_radps)
-        lines_l = ((events.omega_wheel[idx, None] * np.array(eng.overall_ratios)[None, :]
-                    ).tolist() if collect is not None else [])
+        new = np.ones(p_ns.shape[0], bool)
+        new[1:] = (p_ns[1:] != p_ns[:-1]).any(axis=1)
+        new_l = new.tolist()
+        push_ns = p_ns[new].tolist()
+        push_v = cin.value[first:][new].tolist()
+        pushed = 0
+        active_l = cin.active[first:].tolist()
+        # The lowest line of the tracked gears is the highest gear's (ratios fall with gear).
+        ow_l = events.omega_wheel[first:].tolist()
+        ratios = eng.overall_ratios
+        coast_max = cause.coast_max_radps
         extra = max(cause.noise_radps - tol, 0.0)
         min_strength = cause.min_strength
     for k in range(idx.shape[0]):
         t = t_l[k]
         if cin is not None and new_l[k]:
-            demand.push(p_ns_l[k], p_v_l[k], t)
+            demand.push(push_ns[pushed], push_v[pushed], t)
+            pushed += 1
         key = rep_l[k] * 64 + tgt_l[k] if has_gear else -1
         if key != gear_key:
             gear_key, changed = key, t
@@ -281,10 +286,10 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
         if cin is not None and gears != UNKNOWN and active_l[k]:
             low = (gears & -gears).bit_length() - 1  # lowest tracked gear: highest line
             above = w_l[k] > hi_l[k][low] + extra
+            line = ow_l[k] * ratios[gears.bit_length() - 1]
             if collect is not None:
-                collect.append((above, min(lines_l[k][g] for g in range(n) if gears >> g & 1),
-                                demand.at(t)))
-            elif above and not gears & coast_l[k]:
+                collect.append((above, line, demand.at(t)))
+            elif above and line > coast_max:
                 uncaused = cause.strength(demand.at(t)) < min_strength  # type: ignore
         if uncaused:
             ok_bits = 0

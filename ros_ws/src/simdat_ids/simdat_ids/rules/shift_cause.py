@@ -188,17 +188,6 @@ def inputs(feat: Features, profile: Profile, eng: EngineCoupling, rows: np.ndarr
     return CauseInputs(sample_ns, value, active)
 
 
-def coast_bits(eng: EngineCoupling, omega_wheel: np.ndarray, coast_max_radps: float
-               ) -> list[int]:
-    """Per event: bitmask of the gears whose line lies at or below the coasting limit."""
-    n = len(eng.gear_ratios)
-    if n == 0:
-        return [0] * omega_wheel.shape[0]
-    line = omega_wheel[:, None] * np.array(eng.overall_ratios)[None, :]
-    weights = (1 << np.arange(n)).astype(np.int64)
-    return ((line <= coast_max_radps) * weights[None, :]).sum(axis=1).tolist()
-
-
 def noise_radps(steady: np.ndarray) -> float:
     """The noise margin above a gear's band: the largest steady residual x NOISE_MARGIN."""
     finite = steady[np.isfinite(steady)]
