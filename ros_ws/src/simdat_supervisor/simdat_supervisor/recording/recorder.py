@@ -30,6 +30,9 @@ BAG_FOLDER = 'rosbag2'
 CLOCK_QOS = TopicQos(reliability='best_effort', depth=1)
 
 
+_STREAM_ITEM = struct.Struct('<qI')   # log time [ns], length [byte]: then the message bytes
+
+
 class StreamHasher:
     """SHA-256 of one stream: every message's log time, length and bytes, in order."""
 
@@ -38,8 +41,7 @@ class StreamHasher:
 
     def update(self, log_time_ns: int, data: bytes) -> None:
         """Add one message (log time [ns] and bytes) to the stream's hash."""
-        self._hash.update(struct.pack('<qI', log_time_ns, len(data)))
-        self._hash.update(data)
+        self._hash.update(_STREAM_ITEM.pack(log_time_ns, len(data)) + data)   # one C call
 
     def hexdigest(self) -> str:
         """The stream's SHA-256 (hex)."""
@@ -128,9 +130,13 @@ class RunRecorder:
             state = results[spec.name].state
             self._write(spec.state_topic, stamp_ns,
                         catalog.serialize(state, spec.state_type, stamp_ns))
-        for frame in window.frames:
-            self._write(FRAMES_TOPIC, frame.bus_time_ns,
-                        catalog.serialize(frame, 'simdat_msgs/msg/CanFrame'))
+        if window.frames:   # the bulk of a tick's messages: the calls bound once
+            write, hash_frame = self.bag.write, self._hashers[FRAMES_TOPIC].update
+            serialize = catalog.serialize
+            for frame in window.frames:
+                data = serialize(frame, 'simdat_msgs/msg/CanFrame')
+                write(FRAMES_TOPIC, frame.bus_time_ns, data)
+                hash_frame(frame.bus_time_ns, data)
         clock_ns = stamp_ns + tick_period_ns
         self._write(CLOCK_TOPIC, clock_ns, catalog.serialize_clock(clock_ns))
         self.bag.end_tick()
