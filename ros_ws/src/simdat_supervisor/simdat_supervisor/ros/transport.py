@@ -163,29 +163,15 @@ class RosTransport:
         (rclpy serialises it inside ``call_async``).
         """
         first = requests[self._specs[0].name]
-        worlds: dict[int, Any] = {}
-        converted: dict[CanFrame, Any] = {}
+        cache = RequestCache()
         futures: dict[str, Future] = {}
         for spec in self._specs:
-            request = requests[spec.name]
             client = self._clients[spec.name]
             msg = self._messages.get(spec.name)
             if msg is None:
                 msg = self._messages[spec.name] = client.srv_type.Request()
-            msg.tick = request.tick
-            msg.seed = request.seed
-            msg.tick_period_ns = request.tick_period_ns
-            msg.scenario_digest = request.scenario_digest
-            if hasattr(msg, 'last_tick'):  # only the IDS protocol carries it (IdsStep.srv)
-                msg.last_tick = request.last_tick
-            world = worlds.get(id(request.world))
-            if world is None:
-                world = worlds[id(request.world)] = world_to_msg(request.world, request.time_ns)
-            msg.world = world
-            msg.rx_frames = [converted[f] if f in converted else
-                             converted.setdefault(f, frame_to_msg(f))
-                             for f in request.rx_frames]
-            futures[spec.name] = client.call_async(msg)
+            futures[spec.name] = client.call_async(
+                fill_request(msg, requests[spec.name], cache))
         while_waiting()  # the previous commit is written while the clients compute
         self._await(first.tick, futures)
         return {spec.name: self._result(spec, requests[spec.name], futures[spec.name].result())
@@ -217,17 +203,52 @@ class RosTransport:
 
     @staticmethod
     def _result(spec: ClientSpec, request: StepRequest, response: Any) -> StepResult[Any]:
-        tick = request.tick
-        if response is None:
-            raise SimdatError(f'{spec.name}: no acknowledgement for tick {tick}')
-        try:  # a client of another scenario or seed is refused by name, before its error
-            check_ack(spec.name, request, response.scenario_digest, response.seed)
-        except VehicleError as err:
-            raise ConfigError(str(err)) from err
-        if response.error:
-            raise SimdatError(f'{spec.name}: refused tick {tick}: {response.error}')
-        if response.tick != tick:
-            raise SimdatError(f'{spec.name}: acknowledgement for tick {response.tick}, '
-                              f'expected {tick}')
-        frames = tuple(map(frame_from_msg, response.tx_frames))
-        return StepResult(frames, from_msg(response.state, spec.state_class))
+        return ack_result(spec, request, response)
+
+
+class RequestCache:
+    """The messages of one tick shared by every client's request: world views, rx frames."""
+
+    def __init__(self) -> None:
+        self.worlds: dict[int, Any] = {}
+        self.frames: dict[CanFrame, Any] = {}
+
+
+def fill_request(msg: Any, request: StepRequest, cache: RequestCache) -> Any:
+    """Write REQUEST(k) into a client's reused request message; returns ``msg``.
+
+    Each world view (with or without the actors) and each rx frame is converted once per tick
+    (``cache``, one per tick).
+    """
+    msg.tick = request.tick
+    msg.seed = request.seed
+    msg.tick_period_ns = request.tick_period_ns
+    msg.scenario_digest = request.scenario_digest
+    if hasattr(msg, 'last_tick'):  # only the IDS protocol carries it (IdsStep.srv)
+        msg.last_tick = request.last_tick
+    world = cache.worlds.get(id(request.world))
+    if world is None:
+        world = cache.worlds[id(request.world)] = world_to_msg(request.world, request.time_ns)
+    msg.world = world
+    converted = cache.frames
+    msg.rx_frames = [converted[f] if f in converted else converted.setdefault(f, frame_to_msg(f))
+                     for f in request.rx_frames]
+    return msg
+
+
+def ack_result(spec: ClientSpec, request: StepRequest, response: Any) -> StepResult[Any]:
+    """Ack(c, k) from a step response, or the error that refuses it (naming the client)."""
+    tick = request.tick
+    if response is None:
+        raise SimdatError(f'{spec.name}: no acknowledgement for tick {tick}')
+    try:  # a client of another scenario or seed is refused by name, before its error
+        check_ack(spec.name, request, response.scenario_digest, response.seed)
+    except VehicleError as err:
+        raise ConfigError(str(err)) from err
+    if response.error:
+        raise SimdatError(f'{spec.name}: refused tick {tick}: {response.error}')
+    if response.tick != tick:
+        raise SimdatError(f'{spec.name}: acknowledgement for tick {response.tick}, '
+                          f'expected {tick}')
+    frames = tuple(map(frame_from_msg, response.tx_frames))
+    return StepResult(frames, from_msg(response.state, spec.state_class))

@@ -23,7 +23,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from simdat_msgs.msg import RunEnd
 from simdat_vehicle.errors import VehicleError
-from simdat_vehicle.protocol.step import SequencedClient, StepClient, StepRequest
+from simdat_vehicle.protocol.step import SequencedClient, StepClient, StepRequest, StepResult
 from simdat_vehicle.ros import node_params
 from simdat_vehicle.ros.lean_executor import make_executor
 from simdat_vehicle.ros.msg_conversion import (
@@ -83,6 +83,24 @@ class ClientParams:
                    core={k: v for k, v in values.items() if k not in common})
 
 
+def step_request_from_msg(request: Any) -> StepRequest:
+    """The core's REQUEST(k) from a step service request message."""
+    return StepRequest(tick=request.tick, seed=request.seed,
+                       tick_period_ns=request.tick_period_ns,
+                       world=world_from_msg(request.world),
+                       rx_frames=tuple(map(frame_from_msg, request.rx_frames)),
+                       scenario_digest=request.scenario_digest,
+                       last_tick=bool(getattr(request, 'last_tick', False)))
+
+
+def fill_response(response: Any, result: StepResult[Any], state_msg_type: Any,
+                  time_ns: int) -> Any:
+    """Write the core's answer (tx frames, state stamped ``time_ns`` [ns]) into ``response``."""
+    response.tx_frames = list(map(frame_to_msg, result.tx_frames))
+    response.state = to_msg(result.state, state_msg_type, time_ns)
+    return response
+
+
 class StepServiceNode(Node):
     """Serves ``/simdat/<name>/step`` for one client core."""
 
@@ -138,15 +156,9 @@ class StepServiceNode(Node):
         response.tick = request.tick
         response.scenario_digest = self.scenario_digest
         try:
-            step_request = StepRequest(
-                tick=request.tick, seed=request.seed, tick_period_ns=request.tick_period_ns,
-                world=world_from_msg(request.world),
-                rx_frames=tuple(map(frame_from_msg, request.rx_frames)),
-                scenario_digest=request.scenario_digest,
-                last_tick=bool(getattr(request, 'last_tick', False)))
-            result = self._client.step(step_request)
-            response.tx_frames = list(map(frame_to_msg, result.tx_frames))
-            response.state = to_msg(result.state, self._state_msg_type, step_request.time_ns)
+            step_request = step_request_from_msg(request)
+            fill_response(response, self._client.step(step_request), self._state_msg_type,
+                          step_request.time_ns)
         except Exception as err:  # any bad request is answered, never fatal to the node
             response.tx_frames = []
             response.error = str(err) if isinstance(err, VehicleError) else \
