@@ -132,7 +132,7 @@ def _pieces(config: RunConfig, recorded: _Recording) -> dict[str, Any]:
         'ack_result': _cpu_us(lambda: [ack_result(spec, requests[spec.name], response)
                                        for spec in specs
                                        for (requests, _), response in
-                                       zip(ticks, response_msgs[spec.name])], n),
+                                       zip(ticks, response_msgs[spec.name], strict=False)], n),
     }
     scenario = load_run_scenario(config)
     params = client_params(config)

@@ -60,7 +60,7 @@ from simdat_vehicle.ros import node_params
 from simdat_vehicle.ros.lean_executor import make_executor
 from simdat_vehicle.ros.msg_conversion import message_class, to_msg
 from simdat_vehicle.ros.node_params import ParamSpec
-from simdat_vehicle.ros.step_service_node import RUN_END_TOPIC, run_end_qos
+from simdat_vehicle.ros.step_service_node import RUN_END_TOPIC, exit_process, run_end_qos
 from simdat_vehicle.scenario.config import (
     DEFAULT_SCENARIO_PATH,
     MAX_DURATION_S,
@@ -234,6 +234,8 @@ def main(args: list[str] | None = None) -> None:
     """The supervisor process: parameters, wait for the clients, run, record, announce the end.
 
     Exit codes: 0 done, 2 bad parameter / scenario / client, 3 stall abort, 130 interrupted.
+    As the process's entry point (``args`` None) it ends without Python's teardown once ROS
+    is shut down (``exit_process``: that teardown took seconds after the summary).
     """
     argv = sys.argv[1:] if args is None else args
     if node_params.help_requested(argv):
@@ -330,6 +332,8 @@ def main(args: list[str] | None = None) -> None:
         node.destroy_node()
         rclpy.try_shutdown()
         faulthandler.cancel_dump_traceback_later()
+    if args is None:
+        exit_process(code)
     sys.exit(code)
 
 

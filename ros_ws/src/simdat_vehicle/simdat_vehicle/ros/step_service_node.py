@@ -9,10 +9,11 @@ the end of the run on /simdat/run_end; by hand it keeps serving, ready for the n
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, NoReturn, Sequence
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -168,6 +169,21 @@ class StepServiceNode(Node):
         return response
 
 
+def exit_process(code: int) -> NoReturn:
+    """End a node process now, with ``code``, once it has shut ROS down itself.
+
+    Called after the node is destroyed and ``rclpy.try_shutdown()`` (which also closes ROS
+    logging): Python's own teardown of a process that imported numpy, pandas and highway-env
+    (every module, a full garbage collection, then Fast DDS's static objects) was measured
+    at 2-5 s per process on the shared machine, after the supervisor's summary; a lockstep run
+    waited for it, and once (CI) it did not end within the runner's 30 s. Nothing is left to
+    finalise by then (the recording is closed, the run-end notice sent), so skip it.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def run_client_node(name: str, service_type: Any, state_msg_type: Any,
                     core_factory: Callable[..., StepClient[Any]],
                     args: list[str] | None = None, *, core_params: Sequence[ParamSpec] = (),
@@ -178,7 +194,8 @@ def run_client_node(name: str, service_type: Any, state_msg_type: Any,
     ROS. A bad command line, parameter or scenario is one ``error:`` line with exit code 2;
     ``fatal_errors``: exceptions of the core's start-up (e.g. an unavailable CAN interface)
     handled the same way. The node exits 0 on Ctrl-C, and at the end of the run with
-    ``exit_on_run_end:=true``.
+    ``exit_on_run_end:=true``; as a process's entry point (``args`` None) without Python's
+    teardown (``exit_process``).
     """
     argv = sys.argv[1:] if args is None else args
     if node_params.help_requested(argv):
@@ -224,3 +241,5 @@ def run_client_node(name: str, service_type: Any, state_msg_type: Any,
             close()
         node.destroy_node()
         rclpy.try_shutdown()
+    if args is None:
+        exit_process(0)
