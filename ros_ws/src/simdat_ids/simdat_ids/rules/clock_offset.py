@@ -160,6 +160,10 @@ def nearest_in_slot(t: np.ndarray, c: np.ndarray, r: np.ndarray, period: np.ndar
     (one genuine frame per slot: an extra one, injected or event-triggered, must not move
     the grid; ties go to the earlier frame)."""
     slot = np.rint((t - r) / period).astype(np.int64)
+    # Most blocks have no slot with two frames of an id: one sort of a combined key says so.
+    pair_key = np.sort(c.astype(np.int64) * (np.int64(1) << 40) + slot)
+    if not (pair_key[1:] == pair_key[:-1]).any():
+        return np.ones(t.shape[0], bool)
     order = np.lexsort((np.arange(t.shape[0]), np.abs(r), slot, c))
     first = np.ones(t.shape[0], bool)
     sc, ss = c[order], slot[order]

@@ -139,8 +139,8 @@ def byte_bounds(data: np.ndarray, code: np.ndarray, k: int, margin_fraction: flo
 def novel_bytes(data: np.ndarray, code: np.ndarray, low: np.ndarray, high: np.ndarray
                 ) -> np.ndarray:
     """Per frame, how many of its bytes lie outside their id's bounds (codes >= 0)."""
-    d = data.astype(np.int64)
-    return ((d < low[code]) | (d > high[code])).sum(axis=1)
+    d = data.astype(np.int16)  # bounds are 0-255: int16 gathers a quarter of int64's bytes
+    return ((d < low.astype(np.int16)[code]) | (d > high.astype(np.int16)[code])).sum(axis=1)
 
 
 def frame_novelty(feat: Features, model: RangeModel) -> np.ndarray | None:
@@ -156,7 +156,9 @@ def batch_novelty(key: np.ndarray, data: np.ndarray, model: RangeModel) -> np.nd
         return None
     code = codes(key, model.keys)
     out = np.zeros(code.shape[0], np.int64)
-    known = np.nonzero(code >= 0)[0]
+    # Only ids with a trained byte state can have a novel byte (as in ``check``).
+    bounded = np.asarray(((model.byte_low > 0) | (model.byte_high < 255)).any(axis=1))
+    known = np.nonzero((code >= 0) & bounded[np.maximum(code, 0)])[0]
     out[known] = novel_bytes(data[known], code[known], model.byte_low, model.byte_high)
     return out
 
