@@ -10,13 +10,22 @@ disturbed run is the closest to an idle one (say so next to wall-clock figures).
 Prints figures; asserts nothing (timings belong here, not in tests).
 
     . tools/env.sh && python bench/bus.py [--repeat 5] [--ticks 500]   (JSON line at the end)
+    . tools/env.sh && python bench/bus.py --tree /work/wt/before   (before / after, alternating)
+
+``--tree DIR`` runs this same script on another checkout's forensic bus and CanFrame (its
+ros_ws/src packages first on PYTHONPATH: pure Python, no build needed), alternating with this
+checkout's, ``--repeat`` rounds each, and prints the best figures of each side by side.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import Callable
 
 from simdat_supervisor.can.bits import data_frame_bits
@@ -104,11 +113,47 @@ def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500,
             'incl_building_x_real_time_cpu': round(sim_s / best('cpu_s'), 1)}
 
 
+def _tree_figures(tree: Path | None, ticks: int) -> dict[str, dict[str, float]]:
+    """One run of this script (repeat 1) in a subprocess, on ``tree``'s packages if given."""
+    env = dict(os.environ)
+    if tree is not None:
+        src = tree.resolve() / 'ros_ws' / 'src'
+        paths = [str(src / p) for p in ('simdat_supervisor', 'simdat_vehicle')]
+        env['PYTHONPATH'] = os.pathsep.join([*paths, env.get('PYTHONPATH', '')])
+    out = subprocess.run([sys.executable, __file__, '--repeat', '1', '--ticks', str(ticks)],
+                         env=env, check=True, capture_output=True, text=True).stdout
+    line = json.loads(out.strip().splitlines()[-1])
+    return {k: line[k] for k in ('distinct', 'steady')}
+
+
+def compare(tree: Path, ticks: int, rounds: int) -> None:
+    """Alternate this checkout and ``tree``, best of ``rounds`` each, side by side."""
+    best: dict[str, dict[str, dict[str, float]]] = {'before': {}, 'after': {}}
+    for _ in range(rounds):
+        for label, where in (('before', tree), ('after', None)):
+            for kind, figures in _tree_figures(where, ticks).items():
+                mine = best[label].setdefault(kind, {})
+                for key, value in figures.items():
+                    mine[key] = max(value, mine.get(key, 0.0))
+    print(f'before = {tree}, after = this checkout; best of {rounds} alternating runs each '
+          '(x real time; wall figures inflated on a shared machine)')
+    for kind in ('distinct', 'steady'):
+        for key in best['after'][kind]:
+            print(f'{kind:>8s} {key:<30s} {best["before"][kind][key]:7.1f} -> '
+                  f'{best["after"][kind][key]:7.1f}')
+    print(json.dumps({'bench': 'bus', 'tree': str(tree), 'rounds': rounds, **best}))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeat', type=int, default=5, help='best of N runs (default 5)')
     parser.add_argument('--ticks', type=int, default=500, help='20 ms ticks per run')
+    parser.add_argument('--tree', type=Path, default=None,
+                        help='another checkout to compare with (before / after)')
     args = parser.parse_args()
+    if args.tree is not None:
+        compare(args.tree, args.ticks, args.repeat)
+        return
     figures = {
         'distinct': run(_distinct, 'every payload distinct (no content-cache hits)',
                         args.ticks, args.repeat),
