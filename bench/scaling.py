@@ -26,10 +26,12 @@ import argparse
 import dataclasses
 import importlib.util
 import json
+import math
 import os
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -117,7 +119,9 @@ def _frames(run_dir: Path) -> int:
 def _inprocess(scenario: Path, out: Path,
                clients: tuple[str, ...] | None = None) -> dict[str, Any]:
     config = _config(scenario, out, clients)
+    cpu = time.process_time()
     summary = run_inprocess(dataclasses.replace(config, mode='inprocess'))
+    summary['cpu_s'] = time.process_time() - cpu
     summary['frames'] = _frames(Path(summary['run_dir']))
     summary['clients'] = len(config.clients)
     return summary
@@ -145,23 +149,32 @@ def main(argv: list[str] | None = None) -> None:
             row['clients'] = summary['clients']
             row['frames_per_tick'] = summary['frames'] / summary['ticks']
             row['inprocess_ms'] = 1e3 * summary['wall_s'] / summary['ticks']
+            row['inprocess_cpu_ms'] = 1e3 * summary['cpu_s'] / summary['ticks']
             if lockstep is not None:
                 graph = lockstep(_config(scenario, work / f'ls-{n}', clients), 180 + n)
                 if graph is not None:
                     row['lockstep_ms'] = 1e3 * graph['wall_s'] / graph['ticks']
+                    cpu = graph.get('cpu_ms_per_tick') or {}
+                    if 'total' in cpu:
+                        row['lockstep_cpu_ms'] = cpu['total']
             results.append(row)
             print(f'  done: {axis} {point}', file=sys.stderr, flush=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     print(f'{args.duration:g} s simulated per row, 20 ms ticks; shared 2-core machine, load '
           f'{os.getloadavg()[0]:.1f} at the end')
+    print('ms/tick = wall time (inflated on a shared machine); cpu = CPU ms per tick of the '
+          'in-process run (start-up included) / of every lockstep process')
     print(f'{"axis":>9s} {"point":>6s} {"clients":>7s} {"frames/tick":>11s} '
-          f'{"in-process ms/tick":>18s} {"RTF":>6s} {"lockstep ms/tick":>16s} {"RTF":>6s}')
+          f'{"in-process ms/tick":>18s} {"RTF":>6s} {"cpu":>6s} {"lockstep ms/tick":>16s} '
+          f'{"RTF":>6s} {"cpu":>6s}')
     for r in results:
         lock = r.get('lockstep_ms')
-        lock_cols = (f'{lock:16.2f} {20.0 / lock:6.2f}' if lock else f'{"-":>16s} {"-":>6s}')
+        lock_cols = (f'{lock:16.2f} {20.0 / lock:6.2f} {r.get("lockstep_cpu_ms", math.nan):6.2f}'
+                     if lock else f'{"-":>16s} {"-":>6s} {"-":>6s}')
         print(f'{r["axis"]:>9s} {r["point"]:>6s} {r["clients"]:7d} {r["frames_per_tick"]:11.1f} '
-              f'{r["inprocess_ms"]:18.2f} {20.0 / r["inprocess_ms"]:6.2f} {lock_cols}')
+              f'{r["inprocess_ms"]:18.2f} {20.0 / r["inprocess_ms"]:6.2f} '
+              f'{r["inprocess_cpu_ms"]:6.2f} {lock_cols}')
     if args.out is not None:
         draw(results, args.out)
         print(f'figure: {args.out}')

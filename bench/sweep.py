@@ -26,6 +26,7 @@ the 1-worker total without the driver's waiting tax, and
 Amdahl's law with it predicts the 1 -> 2 ratio an idle 2-core machine would show.
 
     . tools/env.sh && python bench/sweep.py --json     (the command for an idle re-measurement)
+    . tools/env.sh && python bench/sweep.py --json --start-method spawn   (workers as before)
 """
 
 from __future__ import annotations
@@ -87,6 +88,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--mode', choices=('inprocess', 'lockstep'), default='inprocess')
     parser.add_argument('--out', type=Path, default=None, help='keep the sweeps here')
     parser.add_argument('--json', action='store_true', help='also print one JSON line')
+    parser.add_argument('--start-method', choices=('fork', 'spawn', 'forkserver'), default=None,
+                        help='how the workers start (default: the sweep\'s, fork on Linux; '
+                        'spawn was the default before)')
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or Path(tmp)
@@ -98,7 +102,7 @@ def main(argv: list[str] | None = None) -> None:
         for workers in (1, 2):
             driver0, children0 = _cpu_s(resource.RUSAGE_SELF), _cpu_s(resource.RUSAGE_CHILDREN)
             report = execute_sweep(plan, root / f'workers{workers}', workers=workers,
-                                   stream=io.StringIO())
+                                   stream=io.StringIO(), start_method=args.start_method)
             cpu = cpu_split(report, _cpu_s(resource.RUSAGE_SELF) - driver0,
                             _cpu_s(resource.RUSAGE_CHILDREN) - children0)
             if report.failed:
@@ -133,6 +137,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f'hashes identical across worker counts: {hashes[0] == hashes[1]}')
         if args.json:
             print(json.dumps({'mode': args.mode, 'duration_s': args.duration, 'ratio': ratio,
+                              'start_method': args.start_method or 'default',
                               'serial_fraction_cpu': round(serial, 4),
                               'amdahl_ratio_cpu': round(amdahl, 3),
                               'identical': hashes[0] == hashes[1],

@@ -295,8 +295,9 @@ def _one_line(err: BaseException) -> str:
 
 def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
                   workers: int = 2, task: Task = run_point,
-                  stream: TextIO = sys.stderr) -> SweepReport:
-    """Run every point on Dask (a LocalCluster unless ``scheduler``), gather, report."""
+                  stream: TextIO = sys.stderr, start_method: str | None = None) -> SweepReport:
+    """Run every point on Dask (a LocalCluster unless ``scheduler``), gather, report
+    (``start_method``: see ``run_on_dask``)."""
     if workers < 1:
         raise ConfigError(f'workers: {workers} must be at least 1')
     if out_dir.exists() and any(out_dir.iterdir()):
@@ -310,7 +311,8 @@ def execute_sweep(plan: SweepPlan, out_dir: Path, scheduler: str | None = None,
     digest = hashlib.sha256(repr(plan).encode()).hexdigest()[:12]
     results, failed, wall_s = run_on_dask(points, str(out_dir), f'{plan.name}-{digest}',
                                           scheduler, workers, task, stream,
-                                          label=f'sweep {plan.name}', costs=costs)
+                                          label=f'sweep {plan.name}', costs=costs,
+                                          start_method=start_method)
     _write_reports(out_dir, points, results, failed)
     done = tuple(p.run_id for p in points if p.run_id in results)
     return SweepReport(out_dir, done, dict(sorted(failed.items())), wall_s,
@@ -324,6 +326,7 @@ def run_on_dask(points: Sequence[SweepPoint], out_dir: str, key: str,
                 scheduler: str | None, workers: int,
                 task: Callable[[SweepPoint, str], R], stream: TextIO = sys.stderr,
                 label: str = 'sweep', costs: dict[str, float] | None = None,
+                start_method: str | None = None,
                 ) -> tuple[dict[str, R], dict[str, str], float]:
     """``task(point, out_dir)`` for every point on Dask (a LocalCluster of ``workers``
     one-thread processes unless ``scheduler``), each retried once; progress on ``stream``.
@@ -331,7 +334,8 @@ def run_on_dask(points: Sequence[SweepPoint], out_dir: str, key: str,
     Returns (results by run id, one-line error by run id of the failed ones, wall time [s]);
     ``key`` keeps the task keys of two submissions on one scheduler apart. ``costs``, if
     given, receives this process's CPU time [s] starting the cluster (``start_cpu_s``),
-    waiting for the tasks (``wait_cpu_s``) and closing it (``close_cpu_s``).
+    waiting for the tasks (``wait_cpu_s``) and closing it (``close_cpu_s``). ``start_method``:
+    how a LocalCluster starts its workers (multiprocessing; default fork on Linux, else spawn).
     """
     import dask
     from distributed import Client, LocalCluster, as_completed
@@ -348,7 +352,7 @@ def run_on_dask(points: Sequence[SweepPoint], out_dir: str, key: str,
             # spawned one re-imports Python, Dask and the stack first, a serial cost of every
             # sweep that more workers do not shorten (bench/sweep.py). Spawn where fork is
             # not safe (macOS).
-            method = 'fork' if sys.platform == 'linux' else 'spawn'
+            method = start_method or ('fork' if sys.platform == 'linux' else 'spawn')
             with dask.config.set({'distributed.worker.multiprocessing-method': method}):
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                        processes=True, dashboard_address=None,
