@@ -48,6 +48,9 @@ SHORT = ROOT / 'tests/scenarios/short_kinematic.yaml'
 VEHICLES = (5, 10, 20, 50)
 BUS_LOAD = (1, 4, 16)
 CLIENT_NODES = (5, 8, 12)
+# Lockstep rows' ROS_DOMAIN_IDs: below the tests' 150-229, so a test graph on the same machine
+# cannot end a row's run with its /simdat/run_end (a client exited early once at 187).
+DOMAIN_BASE = 60
 
 
 def _lockstep_function() -> Callable[[RunConfig, int], dict[str, Any] | None]:
@@ -151,14 +154,14 @@ def main(argv: list[str] | None = None) -> None:
             row['inprocess_ms'] = 1e3 * summary['wall_s'] / summary['ticks']
             row['inprocess_cpu_ms'] = 1e3 * summary['cpu_s'] / summary['ticks']
             if lockstep is not None:
-                graph = lockstep(_config(scenario, work / f'ls-{n}', clients), 180 + n)
+                graph = lockstep(_config(scenario, work / f'ls-{n}', clients), DOMAIN_BASE + n)
                 if graph is not None:
                     row['lockstep_ms'] = 1e3 * graph['wall_s'] / graph['ticks']
                     cpu = graph.get('cpu_ms_per_tick') or {}
                     if 'total' in cpu:
                         row['lockstep_cpu_ms'] = cpu['total']
             results.append(row)
-            print(f'  done: {axis} {point}', file=sys.stderr, flush=True)
+            print(f'  done: {axis} {point} {json.dumps(row)}', file=sys.stderr, flush=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     print(f'{args.duration:g} s simulated per row, 20 ms ticks; shared 2-core machine, load '
@@ -200,17 +203,22 @@ def draw(results: list[dict[str, Any]], out: Path) -> None:
     for ax, (axis, xlabel) in zip(axes[0], panels, strict=True):
         rows = [r for r in results if r['axis'] == axis]
         x = [float(r['point'].rstrip('x')) for r in rows]
-        ax.plot(x, [r['inprocess_ms'] for r in rows], 'o-', label='in-process')
-        if any('lockstep_ms' in r for r in rows):
-            ax.plot([xi for xi, r in zip(x, rows, strict=True) if 'lockstep_ms' in r],
-                    [r['lockstep_ms'] for r in rows if 'lockstep_ms' in r], 's-',
-                    label='lockstep')
+        ax.plot(x, [r['inprocess_ms'] for r in rows], 'o-', color='C0', label='in-process')
+        if all('inprocess_cpu_ms' in r for r in rows):
+            ax.plot(x, [r['inprocess_cpu_ms'] for r in rows], 'o--', color='C0', alpha=0.6,
+                    label='in-process, CPU')
+        for key, label in (('lockstep_ms', 'lockstep'), ('lockstep_cpu_ms', 'lockstep, CPU')):
+            if any(key in r for r in rows):
+                ax.plot([xi for xi, r in zip(x, rows, strict=True) if key in r],
+                        [r[key] for r in rows if key in r],
+                        's-' if key == 'lockstep_ms' else 's--', color='C1',
+                        alpha=1.0 if key == 'lockstep_ms' else 0.6, label=label)
         ax.axhline(20.0, color='0.6', ls='--', lw=0.8, label='real time (20 ms/tick)')
         ax.set_xscale('log')
         ax.minorticks_off()
         ax.set_xticks(x, [r['point'] for r in rows])
         ax.set_xlabel(xlabel)
-        ax.set_ylabel('ms per tick')
+        ax.set_ylabel('ms per tick (wall; dashed: CPU)')
         ax.set_ylim(bottom=0)
         ax.legend(fontsize=8)
     fig.suptitle('bench/scaling.py (shared 2-core machine)', fontsize=9)
