@@ -133,3 +133,20 @@ def test_engine_marks_only_the_last_planned_tick() -> None:
                             bus=ForensicBus(), recorder=_Recorder())
     assert engine.run(5) == 5
     assert client.marks == [False, False, False, False, True]
+
+
+def test_the_mark_travels_in_the_ids_step_messages() -> None:
+    # Supervisor side fills IdsStep.Request.last_tick, the node reads it back; the other step
+    # services have no such field and are left alone.
+    from simdat_msgs.srv import BrakeStep, IdsStep
+    from simdat_supervisor.ros.transport import RequestCache, fill_request
+    from simdat_vehicle.ros.step_service_node import step_request_from_msg
+
+    for mark in (True, False):
+        request = StepRequest(3, 7, PERIOD_NS, WorldState(3), (), '', last_tick=mark)
+        msg = fill_request(IdsStep.Request(), request, RequestCache())
+        assert msg.last_tick is mark
+        assert step_request_from_msg(msg).last_tick is mark
+        other = fill_request(BrakeStep.Request(), request, RequestCache())
+        assert not hasattr(other, 'last_tick')
+        assert step_request_from_msg(other).last_tick is False
