@@ -176,6 +176,9 @@ class VehicleNetwork:
         definitions = database.dbc.attribute_definitions if database.dbc is not None else {}
         self._specs = {m.name: _spec(m, definitions) for m in database.messages}
         self._by_id = {m.frame_id: m for m in database.messages}
+        # Per message: the cantools message and each signal's (name, low, high) saturation
+        # bounds, read once instead of on every encode (the ECUs' transmit path, per frame).
+        self._bounds: dict[str, tuple[Message, tuple[tuple[str, float, float], ...]]] = {}
         self.transmitters = tuple(sorted({s for m in database.messages for s in m.senders}))
         """The ECUs that send on this bus: the DBC's transmitters, or the preset's senders."""
 
@@ -254,18 +257,24 @@ class VehicleNetwork:
         (MAC over the E2E-protected authentic bytes); without it they stay zero.
         """
         spec = self.spec(name)
-        message = self._db.get_message_by_name(name)
+        cached = self._bounds.get(name)
+        if cached is None:
+            message = self._db.get_message_by_name(name)
+            cached = self._bounds[name] = (message, tuple(
+                (signal.name,
+                 signal.minimum if signal.minimum is not None else -math.inf,
+                 signal.maximum if signal.maximum is not None else math.inf)
+                for signal in message.signals))
+        message, bounds = cached
         values: dict[str, float] = {}
-        for signal in message.signals:
-            if signal.name == spec.counter_signal:
-                values[signal.name] = counter
+        for signal_name, low, high in bounds:
+            if signal_name == spec.counter_signal:
+                values[signal_name] = counter
                 continue
-            value = float(signals.get(signal.name, 0.0))
+            value = float(signals.get(signal_name, 0.0))
             if math.isnan(value):
                 value = 0.0
-            low = signal.minimum if signal.minimum is not None else -math.inf
-            high = signal.maximum if signal.maximum is not None else math.inf
-            values[signal.name] = min(max(value, low), high)
+            values[signal_name] = min(max(value, low), high)
         data = bytearray(message.encode(values, scaling=True, strict=False))
         if spec.crc_byte is not None and spec.e2e_data_id is not None:
             data[spec.crc_byte] = e2e_crc(spec.e2e_data_id, bytes(data[:spec.crc_byte]))
