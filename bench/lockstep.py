@@ -22,6 +22,8 @@ the clients compute, wait for the rest of the acks, commit. ``--json`` prints on
 (``measure_configurations``'s dict, or {'trees': [...]} with --tree). Prints figures only;
 the recordings of every row of one tree must be byte-identical (checked and printed).
 ``measure(config, domain_id=N)`` is one lockstep run's figures (bench/scaling.py uses it).
+``exit after summary`` is the wall time from the supervisor's last log line after its summary
+(``committed N ticks``) to its process exit, as the runner sees it (0.2 s polling).
 """
 
 from __future__ import annotations
@@ -82,6 +84,7 @@ class _CpuSampler:
         self.graph: LockstepGraph | None = None
         self.first: tuple[int, dict[str, float]] | None = None
         self.last: tuple[int, dict[str, float]] | None = None
+        self.committed_at: float | None = None   # the log line right after the summary
 
     def _sample(self) -> dict[str, float]:
         graph = self.graph
@@ -92,6 +95,8 @@ class _CpuSampler:
         """The graph's log callback: samples at the supervisor's progress lines."""
         if os.environ.get('SIMDAT_BENCH_LOG'):
             print(line, file=sys.stderr, flush=True)
+        if line.startswith('[supervisor] ') and ': committed ' in line:
+            self.committed_at = time.monotonic()
         if not line.startswith('[supervisor] lockstep: ') or self.graph is None:
             return
         done, total = line.rsplit('(', 1)[1].split(' ')[0].split('/')
@@ -133,11 +138,14 @@ def lockstep(config: RunConfig, domain_id: int, env: dict[str, str]) -> dict[str
         graph.start_clients()
         graph.start_supervisor()
         result = graph.wait_supervisor(900.0)
+        exited_at = time.monotonic()
     if result.returncode == 3:
         return None
     if result.returncode != 0 or result.summary is None:
         raise SystemExit(f'error: lockstep run failed with code {result.returncode}')
-    return {**result.summary, 'cpu_ms_per_tick': sampler.per_tick_ms()}
+    exit_s = exited_at - sampler.committed_at if sampler.committed_at is not None else None
+    return {**result.summary, 'cpu_ms_per_tick': sampler.per_tick_ms(),
+            'exit_after_summary_s': exit_s}
 
 
 def _inprocess(config: RunConfig) -> dict[str, Any]:
@@ -251,6 +259,7 @@ def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, 
                 'recording_sha256': file_sha256(
                     Path(run['run_dir']) / 'rosbag2' / 'recording_0.mcap'),
                 'phases_ms': run.get('phases_ms'), 'cpu_ms_per_tick': run.get('cpu_ms_per_tick'),
+                'exit_after_summary_s': run.get('exit_after_summary_s'),
                 'stalled': False, 'skipped': False})
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -299,6 +308,9 @@ def _print(tree: str, result: dict[str, Any]) -> None:
         if cpu and len(cpu) > 2:
             print('  ' + ' ' * 30 + ' cpu ms/tick per process: ' + ', '.join(
                 f'{name} {ms:.2f}' for name, ms in cpu.items() if name != 'total'))
+        if row.get('exit_after_summary_s') is not None:
+            print('  ' + ' ' * 30 + ' supervisor exit after its summary: '
+                  f'{row["exit_after_summary_s"]:.2f} s')
     print(f'  recordings byte-identical across the rows: {result["identical"]}')
 
 
