@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from simdat_supervisor.can.bits import (
@@ -98,6 +98,7 @@ def test_worst_case_pattern_frame() -> None:
     assert data_frame_bits(0x7FE, data[:7] + b'\x07') == 132 <= worst_case_bits(8)
 
 
+@settings(deadline=None)  # no timing in tests: a loaded machine is slow
 @given(st.booleans(), st.integers(0, 0x1FFFFFFF), st.binary(max_size=8))
 def test_length_within_bounds_and_matches_wire(extended: bool, raw_id: int,
                                                data: bytes) -> None:
@@ -118,6 +119,7 @@ def test_arbitration_key_order() -> None:
     assert arbitration_key(0x7FF, False) == 0x7FF << 21  # the forensic bus inlines this
 
 
+@settings(deadline=None)  # no timing in tests: a loaded machine is slow
 @given(st.booleans(), st.integers(0, 0x1FFFFFFF),
        st.lists(st.sampled_from((0x00, 0xFF, 0x3C, 0xC3, 0x0F, 0xF0, 0x55)), max_size=8))
 def test_table_length_equals_bit_by_bit_stuffing(extended: bool, raw_id: int,

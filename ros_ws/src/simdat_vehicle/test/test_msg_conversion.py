@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from simdat_msgs.msg import CanFrame as CanFrameMsg
@@ -40,6 +40,7 @@ def _same(a: object, b: object) -> bool:
     return repr(a) == repr(b)
 
 
+@settings(deadline=None)  # no timing in tests: a loaded machine is slow
 @given(FRAMES)
 def test_frames_convert_as_the_reflective_path(frame: CanFrame) -> None:
     fast, slow = frame_to_msg(frame), to_msg(frame, CanFrameMsg)
@@ -47,6 +48,7 @@ def test_frames_convert_as_the_reflective_path(frame: CanFrame) -> None:
     assert frame_from_msg(fast) == from_msg(slow, CanFrame) == frame
 
 
+@settings(deadline=None)  # no timing in tests: a loaded machine is slow
 @given(WORLDS, st.integers(0, 2 ** 62))
 def test_worlds_convert_as_the_reflective_path(world: WorldState, stamp_ns: int) -> None:
     fast, slow = world_to_msg(world, stamp_ns), to_msg(world, WorldStateMsg, stamp_ns)
