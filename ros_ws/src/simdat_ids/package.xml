@@ -12,7 +12,6 @@
   <exec_depend>simdat_vehicle</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-pydantic</exec_depend>
   <exec_depend>python3-can</exec_depend>

@@ -23,8 +23,9 @@ def _road_dir() -> Path:
 ROAD = _road_dir()
 # (TP, FP) of all rules together per capture, both variants (the same at this size: the
 # transferred tolerances are floored by ROAD's own), from `simdat experiment ids-transfer
-# --n 1 --duration 2`.
-OVERALL = {'correlated_signal_attack': (2087, 361), 'fuzzing_attack': (588, 17),
+# --n 1 --duration 2`; FP fell from 361 and 17 when only the frame nearest a slot moves the
+# clock-offset grid (fc5b417).
+OVERALL = {'correlated_signal_attack': (2087, 358), 'fuzzing_attack': (588, 12),
            'reverse_light_off_attack': (673, 2)}
 
 
@@ -68,6 +69,6 @@ def test_road_scores(result: Path) -> None:
            for r in table if r['rules'] == 'overall'}
     expected = {(v, c): OVERALL[c] for v in ids_transfer.VARIANTS for c in OVERALL}
     # ROAD-own: the capture's own benign-start tolerances (wheel spread 1.75 % instead of 0)
-    expected[('ROAD-own', 'correlated_signal_attack')] = (2087, 157)
+    expected[('ROAD-own', 'correlated_signal_attack')] = (2087, 154)
     assert got == expected
     assert (result / 'ids_transfer.png').stat().st_size > 0
