@@ -1,8 +1,11 @@
-"""What several bench scripts share: the repository root and the shared real-data folder."""
+"""What several bench scripts share: the repository root, the shared real-data folder and the
+best-of-N timing."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
+from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -16,3 +19,14 @@ def shared_data(name: str = 'road') -> Path:
         if candidate.is_dir():
             return candidate
     return ROOT.parent / 'shared' / 'data' / name
+
+
+def best_times(work: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """The shortest wall time and the shortest CPU time [s] of ``repeats`` calls of ``work``."""
+    wall = cpu = float('inf')
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        work()
+        wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu

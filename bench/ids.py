@@ -14,11 +14,12 @@ from __future__ import annotations
 import json
 import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from common import shared_data
+from common import best_times, shared_data
 
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.model import Model, calibrate
@@ -46,12 +47,7 @@ def measure_all(road: Path) -> dict[str, dict[str, Any]]:
         own = calibrate(batch.take(np.nonzero(rel < attack.interval_s[0])[0]), paper)
         capture_fps = len(batch) / ((batch.time_ns[-1] - batch.time_ns[0]) * 1e-9)
         for name, detector in (('paper', Detector(paper, own)), ('new', Detector(new, shipped))):
-            best = cpu = float('inf')
-            for _ in range(REPEATS):
-                t0, c0 = time.perf_counter(), time.process_time()
-                detector.detect_columns(batch)
-                best = min(best, time.perf_counter() - t0)
-                cpu = min(cpu, time.process_time() - c0)
+            best, cpu = best_times(partial(detector.detect_columns, batch), REPEATS)
             fps = len(batch) / best
             out[f'{log.stem} {name}'] = {
                 'capture': log.name, 'rules': name, 'frames': len(batch), 'read_s': read_s,

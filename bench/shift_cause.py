@@ -20,12 +20,13 @@ import argparse
 import json
 import sys
 import tempfile
-import time
 import warnings
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
+from common import ROOT, best_times
 from ids_stream import measure, rule_breakdown
 
 from simdat_ids.detection.detector import Detector
@@ -36,7 +37,6 @@ from simdat_ids.detection.profile import Profile, load_profile
 from simdat_ids.evaluation.sim_run import read_run
 from simdat_supervisor import cli
 
-ROOT = Path(__file__).resolve().parents[1]
 DRIVE = ROOT / 'ros_ws/src/simdat_vehicle/simdat_vehicle/config/rav4_scenario.yaml'
 TRAIN_UNTIL_NS = 30_000_000_000
 TICK_NS = 20_000_000
@@ -62,12 +62,7 @@ def _slices(batch: FrameBatch) -> list[FrameBatch]:
 
 
 def _offline(detector: Detector, batch: FrameBatch, repeats: int) -> tuple[float, float]:
-    best = cpu = float('inf')
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        detector.detect_columns(batch)
-        best = min(best, time.perf_counter() - t0)
-        cpu = min(cpu, time.process_time() - c0)
+    best, cpu = best_times(partial(detector.detect_columns, batch), repeats)
     return len(batch) / best, len(batch) / cpu
 
 
