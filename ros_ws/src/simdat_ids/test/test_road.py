@@ -190,3 +190,29 @@ def test_readme_table_is_the_commands_output(table: dict[tuple[str, str], LogEva
     rows = [(capture, name, ev) for (capture, name), ev in table.items()]
     for line in markdown(rows).splitlines():
         assert line in readme, line
+
+
+# `simdat ids crossval ../shared/data/road`: trained on two benign starts, run over the third
+# (training data only, never scored): per held-out start its frames and, per rule, (false
+# positives, false alert events). The honest proxy for captures this repository lacks.
+CROSSVAL = {
+    'correlated_signal_attack_1': (20592, {
+        'periodicity': (148, 9), 'range': (0, 0), 'burst': (0, 0), 'kinematic': (0, 0),
+        'overall': (148, 9)}),
+    'fuzzing_attack_1': (10376, {
+        'periodicity': (2, 2), 'range': (0, 0), 'burst': (0, 0), 'kinematic': (0, 0),
+        'overall': (2, 2)}),
+    'reverse_light_off_attack_1': (37251, {
+        'periodicity': (3, 2), 'range': (104, 9), 'burst': (0, 0), 'kinematic': (19, 1),
+        'overall': (126, 12)}),
+}
+
+
+def test_crossval_on_the_benign_starts_is_pinned(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert ids_main(['crossval', str(ROAD), '--json']) == 0
+    doc = json.loads(capsys.readouterr().out)
+    got = {Path(s['held_out']).stem: (s['frames'], {
+        rule: (s['false_positives'][rule], s['false_events'][rule])
+        for rule in s['false_positives']}) for s in doc['splits']}
+    assert got == CROSSVAL
+    assert doc['total']['false_events'] == sum(v[1]['overall'][1] for v in CROSSVAL.values())

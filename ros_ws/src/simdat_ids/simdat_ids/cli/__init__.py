@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from simdat_ids.cli import benchmark as benchmark_cli
+from simdat_ids.cli import crossval as crossval_cli
 from simdat_ids.cli import eval as eval_cli
 from simdat_ids.cli import road_table as road_table_cli
 from simdat_ids.cli import score as score_cli
@@ -23,16 +24,16 @@ from simdat_ids.cli.errors import run_handler
 def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
     """Mount `ids` and its subcommands on a parent parser."""
     parser = subparsers.add_parser('ids',
-                                   help='attack detection: eval, train, sim-eval, road-table,'
-                                        ' score, benchmark')
+                                   help='attack detection: eval, train, crossval, sim-eval,'
+                                        ' road-table, score, benchmark')
     add_commands(parser)
     return parser
 
 
 def add_commands(parser: argparse.ArgumentParser) -> None:
-    """The eval, train, sim-eval, road-table, score and benchmark subcommands."""
+    """The eval, train, crossval, sim-eval, road-table, score and benchmark subcommands."""
     sub = parser.add_subparsers(dest='ids_command', required=True)
-    for module in (eval_cli, train_cli, sim_eval_cli, road_table_cli, score_cli,
+    for module in (eval_cli, train_cli, crossval_cli, sim_eval_cli, road_table_cli, score_cli,
                    benchmark_cli):
         module.add_subparser(sub)
 

@@ -1,0 +1,120 @@
+"""Leave-one-capture-out on benign training segments: the held-out false-alarm proxy.
+
+For each capture, the model is calibrated (``training.calibrate_segments``, as ``simdat ids
+train --labels`` does) on the benign segments of the *other* captures and run over the
+left-out capture's benign segment. Every frame there is benign and none of it is ever scored
+(it is the training part of its capture), so every alert is a false positive and every alert
+event a false event. This is the honest proxy for captures of other days the shipped model
+has not seen, and the only place a profile switch may be selected on (issue 12).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from simdat_ids.detection.alerts import RULE_NAMES, AlertColumns
+from simdat_ids.detection.detector import Detector
+from simdat_ids.detection.events import alert_events
+from simdat_ids.detection.profile import Profile
+from simdat_ids.detection.training import Segment, calibrate_segments
+from simdat_ids.errors import InputError
+
+
+@dataclass(frozen=True)
+class FalseEvent:
+    """One false alert event on a held-out segment: rule, id, first alert time from the
+    segment's first frame [s], duration [s], alerts, and the detail of its first alert."""
+
+    rule: str
+    arbitration_id: int
+    start_s: float
+    duration_s: float
+    alerts: int
+    detail: str
+
+
+@dataclass(frozen=True)
+class Split:
+    """Figures of one left-out segment: per rule (and 'overall') false positives (frames)
+    and false alert events; ``minutes`` is the segment's span."""
+
+    held_out: str
+    trained_on: tuple[str, ...]
+    frames: int
+    minutes: float
+    false_positives: dict[str, int]
+    false_events: dict[str, int]
+    events: tuple[FalseEvent, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict."""
+        return {'held_out': self.held_out, 'trained_on': list(self.trained_on),
+                'frames': self.frames, 'minutes': self.minutes,
+                'false_positives': self.false_positives, 'false_events': self.false_events,
+                'events': [e.__dict__ for e in self.events]}
+
+
+def _events(col: AlertColumns, seg: Segment, gap_s: float) -> list[FalseEvent]:
+    batch = seg.frames
+    ev = alert_events(col, batch.time_ns, batch.key, gap_s)
+    first_detail = {}
+    for row in range(len(col) - 1, -1, -1):  # first alert of each frame wins
+        first_detail[int(col.frame_index[row])] = col.details[int(col.detail_code[row])]
+    t0 = int(batch.time_ns[0])
+    out = []
+    for i in range(len(ev)):
+        a, b = int(ev.first_index[i]), int(ev.last_index[i])
+        out.append(FalseEvent(RULE_NAMES[col.rule], int(batch.arbitration_id[a]),
+                              (int(batch.time_ns[a]) - t0) * 1e-9,
+                              (int(batch.time_ns[b]) - int(batch.time_ns[a])) * 1e-9,
+                              int(ev.alerts[i]), first_detail[a]))
+    return out
+
+
+def leave_one_out(segments: Sequence[Segment], profile: Profile) -> list[Split]:
+    """One split per segment: trained on the others, run over it (module doc)."""
+    if len(segments) < 2:
+        raise InputError(f'leave-one-capture-out needs at least 2 captures, got '
+                         f'{len(segments)}')
+    out = []
+    gap_s = profile.fit.event_gap_s
+    for i, seg in enumerate(segments):
+        rest = [s for j, s in enumerate(segments) if j != i]
+        model = calibrate_segments(rest, profile)
+        columns = Detector(profile, model).detect_columns(seg.frames)
+        n = len(seg.frames)
+        fp: dict[str, int] = {}
+        fe: dict[str, int] = {}
+        events: list[FalseEvent] = []
+        hit = np.zeros(n, bool)
+        for col in columns:
+            name = RULE_NAMES[col.rule]
+            mask = np.zeros(n, bool)
+            mask[col.frame_index] = True
+            hit |= mask
+            found = _events(col, seg, gap_s)
+            fp[name] = int(mask.sum())
+            fe[name] = len(found)
+            events.extend(found)
+        fp['overall'] = int(hit.sum())
+        fe['overall'] = len(events)
+        span_s = (int(seg.frames.time_ns[-1]) - int(seg.frames.time_ns[0])) * 1e-9
+        events.sort(key=lambda e: (e.start_s, e.rule, e.arbitration_id))
+        out.append(Split(seg.source, tuple(s.source for s in rest), n, span_s / 60, fp, fe,
+                         tuple(events)))
+    return out
+
+
+def summary(splits: Sequence[Split]) -> dict[str, Any]:
+    """All splits together: frames, minutes, FP, FPR, false events and events per 10 min."""
+    frames = sum(s.frames for s in splits)
+    minutes = sum(s.minutes for s in splits)
+    fp = sum(s.false_positives['overall'] for s in splits)
+    fe = sum(s.false_events['overall'] for s in splits)
+    return {'frames': frames, 'minutes': minutes, 'false_positives': fp,
+            'fpr': fp / frames if frames else float('nan'), 'false_events': fe,
+            'false_events_per_10_min': fe / minutes * 10 if minutes > 0 else float('nan')}

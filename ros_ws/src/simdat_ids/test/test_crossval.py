@@ -1,0 +1,60 @@
+"""Leave-one-capture-out on benign segments (evaluation/crossval.py, `simdat ids crossval`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from simdat_ids.detection.frames import FrameBatch
+from simdat_ids.detection.profile import load_profile
+from simdat_ids.detection.training import Segment
+from simdat_ids.errors import InputError
+from simdat_ids.evaluation.crossval import leave_one_out, summary
+
+PROFILE = load_profile(Path(__file__).resolve().parents[1] / 'simdat_ids' / 'config'
+                       / 'road_profile.yaml')
+
+
+def capture(seed: int, duration_s: float = 20.0, extra_at_s: float | None = None) -> Segment:
+    """Three periodic ECUs (10, 20, 50 ms) with 0.2 ms jitter; ``extra_at_s``: one extra
+    frame of the 50 ms id half a period after its slot (a benign hiccup)."""
+    rng = np.random.Generator(np.random.PCG64(seed))
+    times, ids = [], []
+    for ident, period in ((0x100, 0.01), (0x110, 0.02), (0x120, 0.05)):
+        n = int(duration_s / period)
+        t = np.arange(n) * period + np.abs(rng.normal(0, 2e-4, n)) + rng.uniform(0, period)
+        times.append(np.rint(t * 1e9).astype(np.int64) + 1_000_000_000)
+        ids.append(np.full(n, ident))
+    if extra_at_s is not None:
+        times.append(np.array([1_000_000_000 + round((extra_at_s + 0.025) * 1e9)]))
+        ids.append(np.array([0x120]))
+    t_all, id_all = np.concatenate(times), np.concatenate(ids)
+    order = np.argsort(t_all, kind='stable')
+    data = np.zeros((t_all.shape[0], 8), np.uint8)
+    return Segment(FrameBatch.from_arrays(t_all[order], id_all[order], data), f'c{seed}',
+                   f'{seed:064x}')
+
+
+def test_every_alert_on_a_held_out_benign_segment_is_a_false_positive() -> None:
+    clean = leave_one_out([capture(1), capture(2), capture(3)], PROFILE)
+    assert [s.held_out for s in clean] == ['c1', 'c2', 'c3']
+    assert clean[0].trained_on == ('c2', 'c3')
+    assert all(s.false_positives['overall'] == 0 and not s.events for s in clean)
+    hiccup = leave_one_out([capture(1), capture(2), capture(3, extra_at_s=10.0)], PROFILE)
+    assert hiccup[0].false_events == clean[0].false_events  # c3 only in training there
+    last = hiccup[2]
+    assert last.false_positives['overall'] >= 1 and last.false_events['periodicity'] == 1
+    event = last.events[0]
+    assert event.arbitration_id == 0x120 and event.rule == 'periodicity'
+    assert 9.9 < event.start_s < 10.2
+    total = summary(hiccup)
+    assert total['frames'] == sum(s.frames for s in hiccup) and total['false_events'] == 1
+    assert total['false_events_per_10_min'] == pytest.approx(
+        10 / sum(s.minutes for s in hiccup))
+
+
+def test_one_capture_is_refused() -> None:
+    with pytest.raises(InputError, match='at least 2 captures'):
+        leave_one_out([capture(1)], PROFILE)
