@@ -205,6 +205,202 @@ def _spread(mask: int, step: int, full: int) -> int:
     return out & full
 
 
+def band_row(eng: EngineCoupling, omega_wheel: float, speed_mps: float, tol: float,
+             wheel_accel_radps2: float) -> tuple[list[float], list[float], int]:
+    """One event's row of ``bands`` in plain floats (the same operations, so the same
+    floats): lower and upper bounds per gear [rad/s] and feasibility as a gear bitmask."""
+    skew = eng.sample_skew_s
+    rel = eng.relative_tolerance
+    idle = eng.idle_speed_radps
+    cap = eng.max_speed_radps + tol
+    conv = eng.converter
+    slipping = conv is not None and speed_mps < conv.lockup_min_speed_mps
+    lo: list[float] = []
+    hi: list[float] = []
+    feasible = 0
+    for g, ratio in enumerate(eng.overall_ratios):
+        line = omega_wheel * ratio
+        slack = wheel_accel_radps2 * ratio * skew if skew > 0.0 else 0.0
+        lo.append(line * (1.0 - rel) - tol - slack)
+        h = idle + tol if line < idle else line * (1.0 + rel) + tol + slack
+        if slipping:
+            assert conv is not None
+            h = max(h, max(line / conv.min_speed_ratio, conv.stall_speed_radps) + tol)
+        if line <= cap:
+            feasible |= 1 << g
+        hi.append(min(h, cap))
+    return lo, hi, feasible
+
+
+def fit_bits(w: float, lo: list[float], hi: list[float], feasible: int) -> int:
+    """The gears (bitmask) whose band holds engine speed ``w`` [rad/s]."""
+    bits = 0
+    for g, (low, high) in enumerate(zip(lo, hi, strict=True)):
+        if low <= w <= high:
+            bits |= 1 << g
+    return bits & feasible
+
+
+@dataclass
+class EventLists:
+    """The tracker's per-event inputs as plain lists (``EngineEvents`` plus each event's
+    bands, as ``bands``/``band_row`` give them): rows, time [ns], side, engine and wheel
+    speed [rad/s], coupled, reported and target gear index, the gears whose band holds the
+    engine speed (bitmask), the bands [rad/s]; with a shift cause: per event whether its
+    latest demand samples are new, the new samples' times [ns] and SI values (one list per
+    new event), and whether the check applies."""
+
+    rows: list[int]
+    time_ns: list[int]
+    side: list[int]
+    omega_eng: list[float]
+    omega_wheel: list[float]
+    coupled: list[bool]
+    reported: list[int]
+    target: list[int]
+    fits: list[int]
+    lo: list[list[float]]
+    hi: list[list[float]]
+    new: list[bool]
+    push_ns: list[list[int]]
+    push_v: list[list[float]]
+    active: list[bool]
+
+
+class GearFilter:
+    """The gear state filter, carried between calls (the sequential heart of ``track``)."""
+
+    def __init__(self, eng: EngineCoupling, tol: float, state: TrackerState,
+                 cause: ShiftCauseModel | None = None) -> None:
+        self.eng, self.tol, self.cause = eng, tol, cause
+        self.gears, self.transit, self.suspect = state.gears, state.transit_start_ns, (
+            state.suspect)
+        self.gear_key, self.changed = state.gear_key, state.gear_changed_ns
+        self.cand, self.cand_since = state.candidate, state.candidate_since_ns
+        sc = eng.shift_cause
+        self.demand = Demand(sc.window_s if sc is not None else 1.0, state.pedal,
+                             len(sc.demand) if sc is not None else 0)
+
+    def state(self) -> TrackerState:
+        """The carried state."""
+        return TrackerState(self.gears, self.transit, self.suspect, self.gear_key,
+                            self.changed, self.cand, self.cand_since, self.demand.state())
+
+    def run(self, ev: EventLists, with_cause: bool,
+            collect: list[tuple[bool, float, list[float]]] | None = None
+            ) -> tuple[list[int], list[float], list[bool], list[bool]]:
+        """Filter the events in order: the violations' rows, residuals [rad/s], whether
+        another gear than the reported one fits (medium) and whether no cause explains the
+        frame. ``with_cause``: judge the shift cause (``ev`` carries its inputs)."""
+        eng, tol, cause = self.eng, self.tol, self.cause
+        n = len(eng.gear_ratios)
+        full = (1 << n) - 1
+        has_gear = eng.gear is not None
+        shift_ns = int(round(eng.shift_time_s * 1e9))
+        step = eng.max_gear_step
+        dwell_ns = int(round(eng.min_gear_dwell_s * 1e9))
+        settle_ns = int(round(eng.settle_s * 1e9))
+        gears, transit, suspect = self.gears, self.transit, self.suspect
+        gear_key, changed = self.gear_key, self.changed
+        cand, cand_since = self.cand, self.cand_since
+        demand = self.demand
+        out_rows: list[int] = []
+        out_res: list[float] = []
+        out_medium: list[bool] = []
+        out_uncaused: list[bool] = []
+        t_l, side_l, coupled_l = ev.time_ns, ev.side, ev.coupled
+        rep_l, tgt_l, fit_l, lo_l, hi_l, w_l = (ev.reported, ev.target, ev.fits, ev.lo,
+                                                ev.hi, ev.omega_eng)
+        if with_cause:
+            assert cause is not None
+            new_l, push_ns, push_v, active_l = ev.new, ev.push_ns, ev.push_v, ev.active
+            pushed = 0
+            # The lowest line of the tracked gears is the highest gear's (ratios fall).
+            ow_l = ev.omega_wheel
+            ratios = eng.overall_ratios
+            coast_max = cause.coast_max_radps
+            extra = max(cause.noise_radps - tol, 0.0)
+            min_strength = cause.min_strength
+        for k in range(len(t_l)):
+            t = t_l[k]
+            if with_cause and new_l[k]:
+                demand.push(push_ns[pushed], push_v[pushed], t)
+                pushed += 1
+            key = rep_l[k] * 64 + tgt_l[k] if has_gear else -1
+            if key != gear_key:
+                gear_key, changed = key, t
+            if not coupled_l[k]:
+                gears, transit, suspect, cand = UNKNOWN, -1, 0, 0
+                continue
+            fits = fit_l[k]
+            if has_gear:
+                rep = rep_l[k]
+                allowed = (1 << rep) if rep >= 0 else 0
+            else:
+                allowed = full
+            near = full if gears == UNKNOWN else _spread(gears, step, full)
+            ok_bits = fits & allowed & near
+            uncaused = False
+            if with_cause and gears != UNKNOWN and active_l[k]:
+                low = (gears & -gears).bit_length() - 1  # lowest tracked gear: highest line
+                above = w_l[k] > hi_l[k][low] + extra
+                line = ow_l[k] * ratios[gears.bit_length() - 1]
+                if collect is not None:
+                    collect.append((above, line, demand.at(t)))
+                elif above and line > coast_max:
+                    uncaused = cause.strength(demand.at(t)) < min_strength  # type: ignore
+            if uncaused:
+                ok_bits = 0
+            if ok_bits:
+                stay = ok_bits if has_gear or gears == UNKNOWN else ok_bits & gears
+                if stay:
+                    gears, transit, suspect, cand = stay, -1, 0, 0
+                    continue
+                # On the line of a reachable gear that is not the tracked one: it fits (no
+                # alert), but becomes the tracked gear only after staying there
+                # min_gear_dwell_s; passing through lines during a ramp or a shift does not
+                # move the state.
+                if transit < 0:
+                    transit = t
+                if cand & ok_bits:
+                    cand &= ok_bits
+                else:
+                    cand, cand_since = ok_bits, t
+                if t - cand_since >= dwell_ns:
+                    gears, transit, suspect, cand = cand, -1, 0, 0
+                continue
+            limit = -1 if uncaused else shift_ns
+            if has_gear and tgt_l[k] >= 0 and rep_l[k] >= 0:
+                # A target-gear signal announces shifts: between lines only while one runs or
+                # settles (driveline shuffle) after the reported gears changed.
+                announced = tgt_l[k] != rep_l[k] or t - changed <= settle_ns
+                limit = (1 << 62) if announced else -1
+            if limit >= 0:
+                lo_k, hi_k = lo_l[k], hi_l[k]
+                band_lo = min(lo_k[g] for g in range(n) if near >> g & 1)
+                band_hi = max(hi_k[g] for g in range(n) if near >> g & 1)
+                if band_lo <= w_l[k] <= band_hi and (transit < 0 or t - transit <= limit):
+                    if transit < 0:
+                        transit = t
+                    continue
+            # Violation: keep the hypotheses; blame the side whose frame broke the coupling.
+            if suspect == 0:
+                suspect = side_l[k]
+            if side_l[k] != suspect:
+                continue
+            lo_k, hi_k = lo_l[k], hi_l[k]
+            dist = min((max(lo_k[g] - w_l[k], w_l[k] - hi_k[g], 0.0) + tol
+                        for g in range(n) if near >> g & 1), default=math.inf)
+            out_rows.append(ev.rows[k])
+            out_res.append(dist)
+            out_medium.append(bool(has_gear and fits & near))
+            out_uncaused.append(uncaused)
+        self.gears, self.transit, self.suspect = gears, transit, suspect
+        self.gear_key, self.changed = gear_key, changed
+        self.cand, self.cand_since = cand, cand_since
+        return out_rows, out_res, out_medium, out_uncaused
+
+
 def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerState,
           first: int = 0, cause: ShiftCauseModel | None = None,
           collect: list[tuple[bool, float, list[float]]] | None = None
@@ -216,38 +412,19 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
     appended as (above its gear's band by more than ``cause.noise_radps``, lowest line of
     the tracked gears [rad/s], each demand signal's rise)."""
     n = len(eng.gear_ratios)
-    full = (1 << n) - 1
     idx = np.arange(first, events.rows.shape[0])
     lo, hi, feasible = bands(eng, events.omega_wheel[idx], events.speed_mps[idx], tol,
                              events.wheel_accel_radps2[idx])
     w = events.omega_eng[idx]
     inside = (w[:, None] >= lo) & (w[:, None] <= hi) & feasible
     weights = (1 << np.arange(n)).astype(np.int64)
-    fit_bits = (inside * weights[None, :]).sum(axis=1).tolist() if n else [0] * idx.shape[0]
-    lo_l, hi_l = lo.tolist(), hi.tolist()
-    w_l = w.tolist()
-    t_l = events.time_ns[idx].tolist()
-    side_l = events.side[idx].tolist()
-    coupled_l = events.coupled[idx].tolist()
-    rep_l = events.reported[idx].tolist()
-    tgt_l = events.target[idx].tolist()
-    has_gear = eng.gear is not None
-    shift_ns = int(round(eng.shift_time_s * 1e9))
-    step = eng.max_gear_step
-    gears, transit, suspect = state.gears, state.transit_start_ns, state.suspect
-    gear_key, changed = state.gear_key, state.gear_changed_ns
-    cand, cand_since = state.candidate, state.candidate_since_ns
-    dwell_ns = int(round(eng.min_gear_dwell_s * 1e9))
-    settle_ns = int(round(eng.settle_s * 1e9))
-    out_rows: list[int] = []
-    out_res: list[float] = []
-    out_medium: list[bool] = []
-    out_uncaused: list[bool] = []
+    fits = (inside * weights[None, :]).sum(axis=1).tolist() if n else [0] * idx.shape[0]
     cin = events.cause if cause is not None else None
-    sc = eng.shift_cause
-    demand = Demand(sc.window_s if sc is not None else 1.0, state.pedal,
-                    len(sc.demand) if sc is not None else 0)
-    if cin is not None and cause is not None:
+    new_l: list[bool] = []
+    push_ns: list[list[int]] = []
+    push_v: list[list[float]] = []
+    active_l: list[bool] = []
+    if cin is not None:
         p_ns = cin.sample_ns[first:]
         # Events whose latest samples differ from the previous event's (the rest push none).
         new = np.ones(p_ns.shape[0], bool)
@@ -255,92 +432,18 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
         new_l = new.tolist()
         push_ns = p_ns[new].tolist()
         push_v = cin.value[first:][new].tolist()
-        pushed = 0
         active_l = cin.active[first:].tolist()
-        # The lowest line of the tracked gears is the highest gear's (ratios fall with gear).
-        ow_l = events.omega_wheel[first:].tolist()
-        ratios = eng.overall_ratios
-        coast_max = cause.coast_max_radps
-        extra = max(cause.noise_radps - tol, 0.0)
-        min_strength = cause.min_strength
-    for k in range(idx.shape[0]):
-        t = t_l[k]
-        if cin is not None and new_l[k]:
-            demand.push(push_ns[pushed], push_v[pushed], t)
-            pushed += 1
-        key = rep_l[k] * 64 + tgt_l[k] if has_gear else -1
-        if key != gear_key:
-            gear_key, changed = key, t
-        if not coupled_l[k]:
-            gears, transit, suspect, cand = UNKNOWN, -1, 0, 0
-            continue
-        fits = fit_bits[k]
-        if has_gear:
-            rep = rep_l[k]
-            allowed = (1 << rep) if rep >= 0 else 0
-        else:
-            allowed = full
-        near = full if gears == UNKNOWN else _spread(gears, step, full)
-        ok_bits = fits & allowed & near
-        uncaused = False
-        if cin is not None and gears != UNKNOWN and active_l[k]:
-            low = (gears & -gears).bit_length() - 1  # lowest tracked gear: highest line
-            above = w_l[k] > hi_l[k][low] + extra
-            line = ow_l[k] * ratios[gears.bit_length() - 1]
-            if collect is not None:
-                collect.append((above, line, demand.at(t)))
-            elif above and line > coast_max:
-                uncaused = cause.strength(demand.at(t)) < min_strength  # type: ignore
-        if uncaused:
-            ok_bits = 0
-        if ok_bits:
-            stay = ok_bits if has_gear or gears == UNKNOWN else ok_bits & gears
-            if stay:
-                gears, transit, suspect, cand = stay, -1, 0, 0
-                continue
-            # On the line of a reachable gear that is not the tracked one: it fits (no alert),
-            # but becomes the tracked gear only after staying there min_gear_dwell_s; passing
-            # through lines during a ramp or a shift does not move the state.
-            if transit < 0:
-                transit = t
-            if cand & ok_bits:
-                cand &= ok_bits
-            else:
-                cand, cand_since = ok_bits, t
-            if t - cand_since >= dwell_ns:
-                gears, transit, suspect, cand = cand, -1, 0, 0
-            continue
-        limit = -1 if uncaused else shift_ns
-        if has_gear and tgt_l[k] >= 0 and rep_l[k] >= 0:
-            # A target-gear signal announces shifts: between lines only while one runs or
-            # settles (driveline shuffle) after the reported gears changed.
-            announced = tgt_l[k] != rep_l[k] or t - changed <= settle_ns
-            limit = (1 << 62) if announced else -1
-        if limit >= 0:
-            lo_k, hi_k = lo_l[k], hi_l[k]
-            band_lo = min(lo_k[g] for g in range(n) if near >> g & 1)
-            band_hi = max(hi_k[g] for g in range(n) if near >> g & 1)
-            if band_lo <= w_l[k] <= band_hi and (transit < 0 or t - transit <= limit):
-                if transit < 0:
-                    transit = t
-                continue
-        # Violation: keep the hypotheses; blame the side whose frame broke the coupling.
-        if suspect == 0:
-            suspect = side_l[k]
-        if side_l[k] != suspect:
-            continue
-        lo_k, hi_k = lo_l[k], hi_l[k]
-        dist = min((max(lo_k[g] - w_l[k], w_l[k] - hi_k[g], 0.0) + tol
-                    for g in range(n) if near >> g & 1), default=math.inf)
-        out_rows.append(int(events.rows[first + k]))
-        out_res.append(dist)
-        out_medium.append(bool(has_gear and fits & near))
-        out_uncaused.append(uncaused)
+    ev = EventLists(events.rows[idx].tolist(), events.time_ns[idx].tolist(),
+                    events.side[idx].tolist(), w.tolist(), events.omega_wheel[idx].tolist(),
+                    events.coupled[idx].tolist(), events.reported[idx].tolist(),
+                    events.target[idx].tolist(), fits, lo.tolist(), hi.tolist(), new_l,
+                    push_ns, push_v, active_l)
+    gf = GearFilter(eng, tol, state, cause)
+    out_rows, out_res, out_medium, out_uncaused = gf.run(ev, cin is not None, collect)
     verdicts = EngineVerdicts(np.array(out_rows, np.int64), np.array(out_res, float),
                               np.array(out_medium, bool), np.zeros(len(out_rows), bool),
                               np.array(out_uncaused, bool))
-    return verdicts, TrackerState(gears, transit, suspect, gear_key, changed, cand, cand_since,
-                                  demand.state())
+    return verdicts, gf.state()
 
 
 def rate_violations(feat: Features, profile: Profile, eng: EngineCoupling

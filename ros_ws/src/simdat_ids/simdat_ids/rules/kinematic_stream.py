@@ -2,8 +2,9 @@
 
 The engine coupling's inputs (``gear_tracker.engine_events``: the latest fresh values of the
 coupling signals at each frame carrying one, the wheel acceleration over the skew window,
-the decoupled states) are kept up to date frame by frame; the events of a batch then go
-through ``gear_tracker.track`` itself, so the gear-state semantics stay in one place. The
+the decoupled states, each event's gear bands by ``gear_tracker.band_row``) are kept up to
+date frame by frame; the events of a batch then go through ``gear_tracker.GearFilter`` (the
+filter ``gear_tracker.track`` runs), so the gear-state semantics stay in one place. The
 consistency groups and rate limits are judged on the latest values and the previous frame of
 the same id, as ``wheel_consistency.group_residuals`` and ``kinematic.rate_residuals`` do.
 """
@@ -13,16 +14,13 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import numpy as np
-
 from simdat_ids.detection.alerts import RULE_KINEMATIC, SEVERITY_HIGH, SEVERITY_MEDIUM
 from simdat_ids.detection.profile import DecoupledState, Profile
 from simdat_ids.rules import gear_tracker, kinematic
 from simdat_ids.rules.frame_view import FrameView, ScalarSignal
-from simdat_ids.rules.gear_tracker import EngineEvents, TrackerState
+from simdat_ids.rules.gear_tracker import EventLists, GearFilter, TrackerState
 from simdat_ids.rules.kinematic import KinematicModel
 from simdat_ids.rules.periodicity_stream import AlertRow
-from simdat_ids.rules.shift_cause import CauseInputs
 
 NO_CAUSE_DETAIL = kinematic.NO_CAUSE_DETAIL
 # The engine coupling's wheel acceleration looks back max(2 x sample_skew_s, this) [s]
@@ -51,17 +49,20 @@ class KinematicStream:
                  signals: dict[str, ScalarSignal], latest: Latest) -> None:
         self._latest = latest.values
         self._si = {name: sig.si_factor for name, sig in signals.items()}
-        self.tracker = TrackerState()
         eng = profile.engine
         self._eng = eng if eng is not None and model.engine_tol_radps is not None else None
         self._tol = model.engine_tol_radps
-        self._events: list[tuple[int, int, int, float, float, float, bool, int, int]] = []
-        # Shift cause (shift_cause.inputs): per event the latest pedal sample and whether the
-        # check applies; only without a gear signal.
+        # Shift cause (shift_cause.inputs): per event the latest demand samples and whether
+        # the check applies; only without a gear signal.
         self._cause_model = model.shift_cause
         self._cause = (eng.shift_cause if eng is not None and eng.gear is None
                        and self._eng is not None else None)
-        self._cause_rows: list[tuple[list[int], list[float], bool]] = []
+        self._filter = (GearFilter(self._eng, self._tol, TrackerState(), self._cause_model)
+                        if self._eng is not None and self._tol is not None else None)
+        self._ev = self._new_events()
+        self._band_key: tuple[float, float] | None = None  # (speed, accel) of the last bands
+        self._band: tuple[list[float], list[float], int] = ([], [], 0)
+        self._last_ns: list[int] | None = None  # the previous event's demand sample times
         self._rate_alerts: list[AlertRow] = []
         if self._eng is not None:
             eng = self._eng
@@ -135,15 +136,29 @@ class KinematicStream:
         decoupled = (self._decoupled(eng.clutch, t, age)
                      or self._decoupled(eng.neutral, t, age))
         coupled = fresh and speed >= eng.min_speed_mps and not decoupled
-        self._events.append((f.row, t, gear_tracker.SIDE_ENGINE if engine
-                             else gear_tracker.SIDE_WHEEL, omega, speed, accel, coupled,
-                             self._gear(eng.gear, t, age), self._gear(eng.target_gear, t, age)))
+        omega_wheel = speed / eng.tyre_radius_m
+        ev = self._ev
+        ev.rows.append(f.row)
+        ev.time_ns.append(t)
+        ev.side.append(gear_tracker.SIDE_ENGINE if engine else gear_tracker.SIDE_WHEEL)
+        ev.omega_eng.append(omega)
+        ev.omega_wheel.append(omega_wheel)
+        ev.coupled.append(coupled)
+        ev.reported.append(self._gear(eng.gear, t, age))
+        ev.target.append(self._gear(eng.target_gear, t, age))
+        if (speed, accel) != self._band_key:  # events between wheel frames share their bands
+            self._band_key = (speed, accel)
+            self._band = gear_tracker.band_row(eng, omega_wheel, speed, self._tol, accel)
+        lo, hi, feasible = self._band
+        ev.fits.append(gear_tracker.fit_bits(omega, lo, hi, feasible))
+        ev.lo.append(lo)
+        ev.hi.append(hi)
         if self._cause is not None:
-            self._cause_rows.append(self._cause_inputs(t))
+            self._cause_inputs(t)
         if self._rate_on and eng.engine_speed in phys:
             self._engine_rate(f)
 
-    def _cause_inputs(self, t: int) -> tuple[list[int], list[float], bool]:
+    def _cause_inputs(self, t: int) -> None:
         cause = self._cause
         assert cause is not None
         times, values, active = [], [], True
@@ -161,7 +176,16 @@ class KinematicStream:
         if active and mode is not None:
             ok, v = self._age_ok(mode.signal, t, mode.max_age_s)
             active = ok and v in mode.values
-        return times, values, active
+        ev = self._ev
+        # A batch's first event pushes its samples; later ones only when their times differ
+        # from the previous event's (gear_tracker.track).
+        new = self._last_ns is None or times != self._last_ns
+        self._last_ns = times
+        ev.new.append(new)
+        if new:
+            ev.push_ns.append(times)
+            ev.push_v.append(values)
+        ev.active.append(active)
 
     def _wheel_accel(self, t: int, v: float) -> None:
         hist = self._w_hist
@@ -240,48 +264,37 @@ class KinematicStream:
         if rate > rtol:
             out.append((f.row, RULE_KINEMATIC, detail, rate, rtol, SEVERITY_HIGH))
 
+    @staticmethod
+    def _new_events() -> EventLists:
+        return EventLists([], [], [], [], [], [], [], [], [], [], [], [], [], [], [])
+
+    @property
+    def tracker(self) -> TrackerState:
+        """The gear tracker's state as carried between feeds."""
+        return self._filter.state() if self._filter is not None else TrackerState()
+
     def begin_batch(self) -> None:
         """Start a batch: no events collected yet."""
-        self._events = []
+        self._ev = self._new_events()
         self._rate_alerts = []
-        self._cause_rows = []
+        self._last_ns = None
 
     def end_batch(self, out: list[AlertRow]) -> None:
-        """Track the batch's engine events (carrying the tracker state) and add the alerts."""
+        """Track the batch's engine events (carrying the filter's state) and add the alerts."""
         out.extend(self._rate_alerts)
-        if self._eng is None or not self._events:
+        if self._filter is None or not self._ev.rows:
             return
-        assert self._tol is not None
-        ev = self._events
-        cols = list(zip(*ev, strict=True))
-        events = EngineEvents(
-            np.array(cols[0], np.int64), np.array(cols[1], np.int64), np.array(cols[2]),
-            np.array(cols[3], float), np.array(cols[4], float) / self._eng.tyre_radius_m,
-            np.array(cols[4], float), np.array(cols[5], float), np.array(cols[6], bool),
-            np.array(cols[7], np.int64), np.array(cols[8], np.int64), self._cause_columns())
-        verdicts, self.tracker = gear_tracker.track(events, self._eng, self._tol,
-                                                    self.tracker, 0, self._cause_model)
         tol = self._tol
-        uncaused = (verdicts.uncaused.tolist() if verdicts.uncaused is not None
-                    else [False] * verdicts.rows.shape[0])
-        for row, res, medium, no_cause in zip(verdicts.rows.tolist(),
-                                              verdicts.residual.tolist(),
-                                              verdicts.medium.tolist(), uncaused, strict=True):
+        with_cause = self._cause is not None and self._cause_model is not None
+        rows, res, medium, uncaused = self._filter.run(self._ev, with_cause)
+        for row, r, med, no_cause in zip(rows, res, medium, uncaused, strict=True):
             if no_cause:
-                out.append((row, RULE_KINEMATIC, NO_CAUSE_DETAIL, res, tol, SEVERITY_HIGH))
-            elif medium:
+                out.append((row, RULE_KINEMATIC, NO_CAUSE_DETAIL, r, tol, SEVERITY_HIGH))
+            elif med:
                 out.append((row, RULE_KINEMATIC,
-                            'engine speed fits another gear than reported [rad/s]', res, tol,
+                            'engine speed fits another gear than reported [rad/s]', r, tol,
                             SEVERITY_MEDIUM))
             else:
                 out.append((row, RULE_KINEMATIC,
-                            'engine speed vs wheel speed, no gear state fits [rad/s]', res,
+                            'engine speed vs wheel speed, no gear state fits [rad/s]', r,
                             tol, SEVERITY_HIGH))
-
-    def _cause_columns(self) -> CauseInputs | None:
-        if self._cause is None:
-            return None
-        n = len(self._cause.demand)
-        cols = list(zip(*self._cause_rows, strict=True))
-        return CauseInputs(np.array(cols[0], np.int64).reshape(-1, n),
-                           np.array(cols[1], float).reshape(-1, n), np.array(cols[2], bool))
