@@ -51,14 +51,15 @@ class KinematicStream:
         self._si = {name: sig.si_factor for name, sig in signals.items()}
         eng = profile.engine
         self._eng = eng if eng is not None and model.engine_tol_radps is not None else None
-        self._tol = model.engine_tol_radps
+        tol = model.engine_tol_radps
+        self._tol = tol if tol is not None else math.nan  # used only with the coupling on
         # Shift cause (shift_cause.inputs): per event the latest demand samples and whether
         # the check applies; only without a gear signal.
         self._cause_model = model.shift_cause
         self._cause = (eng.shift_cause if eng is not None and eng.gear is None
                        and self._eng is not None else None)
         self._filter = (GearFilter(self._eng, self._tol, TrackerState(), self._cause_model)
-                        if self._eng is not None and self._tol is not None else None)
+                        if self._eng is not None else None)
         self._ev = self._new_events()
         self._band_key: tuple[float, float] | None = None  # (speed, accel) of the last bands
         self._band: tuple[list[float], list[float], int] = ([], [], 0)
