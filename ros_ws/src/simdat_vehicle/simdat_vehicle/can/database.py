@@ -12,6 +12,7 @@ from typing import Any, Mapping
 import cantools
 from cantools.database.can import Database, Message
 
+from simdat_vehicle.can.compiled_encoder import CompiledEncoder, compile_encoder
 from simdat_vehicle.can.e2e import e2e_crc
 from simdat_vehicle.can.secoc import SecOcLayout, SecOcResult, SecOcSender, SecOcVerifier
 from simdat_vehicle.errors import NetworkError
@@ -176,9 +177,10 @@ class VehicleNetwork:
         definitions = database.dbc.attribute_definitions if database.dbc is not None else {}
         self._specs = {m.name: _spec(m, definitions) for m in database.messages}
         self._by_id = {m.frame_id: m for m in database.messages}
-        # Per message: the cantools message and each signal's (name, low, high) saturation
-        # bounds, read once instead of on every encode (the ECUs' transmit path, per frame).
-        self._bounds: dict[str, tuple[Message, tuple[tuple[str, float, float], ...]]] = {}
+        # Per message: the cantools message, each signal's (name, low, high) saturation
+        # bounds and its compiled encoder (None: cantools encodes it), made on first use.
+        self._bounds: dict[str, tuple[Message, tuple[tuple[str, float, float], ...],
+                                      CompiledEncoder | None]] = {}
         self.transmitters = tuple(sorted({s for m in database.messages for s in m.senders}))
         """The ECUs that send on this bus: the DBC's transmitters, or the preset's senders."""
 
@@ -248,6 +250,17 @@ class VehicleNetwork:
         """Whether the DBC defines CAN id frame_id."""
         return frame_id in self._by_id
 
+    def _compile(self, name: str, spec: MessageSpec) -> tuple[
+            Message, tuple[tuple[str, float, float], ...], CompiledEncoder | None]:
+        """A message's saturation bounds and compiled encoder, once per network."""
+        message = self._db.get_message_by_name(name)
+        bounds = tuple(
+            (signal.name,
+             signal.minimum if signal.minimum is not None else -math.inf,
+             signal.maximum if signal.maximum is not None else math.inf)
+            for signal in message.signals)
+        return message, bounds, compile_encoder(message, bounds, spec.counter_signal)
+
     def encode(self, name: str, signals: Mapping[str, float], counter: int = 0, *,
                secoc: SecOcSender | None = None, tick: int = 0) -> bytes:
         """Encode physical values, saturated to the DBC ranges as a real ECU does.
@@ -259,23 +272,29 @@ class VehicleNetwork:
         spec = self.spec(name)
         cached = self._bounds.get(name)
         if cached is None:
-            message = self._db.get_message_by_name(name)
-            cached = self._bounds[name] = (message, tuple(
-                (signal.name,
-                 signal.minimum if signal.minimum is not None else -math.inf,
-                 signal.maximum if signal.maximum is not None else math.inf)
-                for signal in message.signals))
-        message, bounds = cached
-        values: dict[str, float] = {}
-        for signal_name, low, high in bounds:
-            if signal_name == spec.counter_signal:
-                values[signal_name] = counter
-                continue
-            value = float(signals.get(signal_name, 0.0))
-            if math.isnan(value):
-                value = 0.0
-            values[signal_name] = min(max(value, low), high)
-        data = bytearray(message.encode(values, scaling=True, strict=False))
+            cached = self._bounds[name] = self._compile(name, spec)
+        message, bounds, compiled = cached
+        raw: bytes | None = None
+        if compiled is not None:
+            try:
+                raw = compiled(signals, counter)
+            except OverflowError:
+                raw = None   # a raw value outside its width: cantools says what it does
+        if raw is None:
+            values: dict[str, float] = {}
+            for signal_name, low, high in bounds:
+                if signal_name == spec.counter_signal:
+                    values[signal_name] = counter
+                    continue
+                value = float(signals.get(signal_name, 0.0))
+                if math.isnan(value):
+                    value = 0.0
+                values[signal_name] = min(max(value, low), high)
+            raw = message.encode(values, scaling=True, strict=False)
+        if (spec.crc_byte is None and spec.checksum != CHECKSUM_TOYOTA
+                and (secoc is None or spec.secoc_layout is None)):
+            return raw
+        data = bytearray(raw)
         if spec.crc_byte is not None and spec.e2e_data_id is not None:
             data[spec.crc_byte] = e2e_crc(spec.e2e_data_id, bytes(data[:spec.crc_byte]))
         if spec.checksum == CHECKSUM_TOYOTA:

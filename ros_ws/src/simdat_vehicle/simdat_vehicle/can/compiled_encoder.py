@@ -1,0 +1,188 @@
+"""A compiled encoder per DBC message: the ECUs' transmit path without cantools' per-frame work.
+
+``VehicleNetwork.encode`` saturates each physical value to its DBC range and lets cantools
+encode the message (``Message.encode(scaling=True, strict=False)``): per frame that builds a
+dict of raw values, packs it twice through bitstruct (one format for the big-endian signals,
+one for the little-endian ones) and joins the two. Here each message is compiled once into one
+Python function that does the same arithmetic on the same Python numbers and places each raw
+value with a shift into one integer, so the bytes are cantools' bytes
+(``simdat_vehicle/test/test_compiled_encoder.py`` checks it on every message of the shipped
+DBCs and of opendbc's Toyota DBCs, with values inside and outside the ranges):
+
+- saturation: ``min(max(value, minimum), maximum)`` written as the two comparisons it makes;
+  NaN becomes 0.0 and a missing signal 0.0, as ``VehicleNetwork.encode`` does;
+- physical -> raw: the conversion cantools would call, copied operation for operation
+  (identity ``round(v)``, linear ``round((v - offset) / scale)``, integer-linear with its
+  ``divmod`` exact path); a signal with value names uses its numeric conversion;
+- packing: Intel (little-endian) signals at ``raw << start`` in the frame read as a
+  little-endian integer; Motorola (big-endian) signals at ``raw << (8 length - msb - bits)``
+  in the frame read as a big-endian integer (``msb`` = cantools' network bit number of the
+  start bit); signed values in two's complement of their width.
+
+A raw value outside its signal's width, which bitstruct refuses with an error, makes the
+compiled function raise ``OverflowError``; the caller then calls cantools, which raises its
+own error (or encodes), so behaviour outside the fast path stays cantools'. Messages the
+compiler does not cover (multiplexed, container, float-typed or out-of-frame signals, an
+unknown conversion) get no compiled encoder and keep the cantools path.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Mapping
+
+from cantools.database.can import Message
+from cantools.database.conversion import (
+    IdentityConversion,
+    LinearConversion,
+    LinearIntegerConversion,
+    NamedSignalConversion,
+)
+
+CompiledEncoder = Callable[[Mapping[str, float], int], bytes]
+"""(physical values by signal name, alive counter) -> payload bytes."""
+
+
+def _network_msb(start: int) -> int:
+    """cantools' network bit number of a Motorola start bit (utils.start_bit)."""
+    return 8 * (start // 8) + (7 - start % 8)
+
+
+def _raw_lines(conversion: object, src: str) -> list[str] | None:
+    """Lines that set ``r`` to the raw value of the physical value in ``src``, exactly as
+    cantools' ``numeric_scaled_to_raw`` computes it; None for a conversion not covered."""
+    if isinstance(conversion, NamedSignalConversion):
+        conversion = conversion._conversion
+    if getattr(conversion, 'is_float', True):
+        return None
+    if type(conversion) is IdentityConversion:
+        return [f'r = round({src})']
+    if type(conversion) is LinearIntegerConversion:
+        scale, offset = conversion.scale, conversion.offset
+        if not (isinstance(scale, int) and isinstance(offset, int)) or scale == 0:
+            return None
+        return [f'x = {src} - {offset!r}',
+                f'q, m = divmod(x, {scale!r})',
+                f'r = round(q if m == 0 else x / {scale!r})']
+    if type(conversion) is LinearConversion:
+        factor, shift = conversion.scale, conversion.offset
+        if not all(isinstance(c, (int, float)) and math.isfinite(c) for c in (factor, shift)):
+            return None
+        if factor == 0:
+            return None
+        return [f'r = round(({src} - {shift!r}) / {factor!r})']
+    return None
+
+
+def _numeric_raw(conversion: object, value: float) -> int:
+    """The raw value cantools computes for ``value`` (compile-time range proof only)."""
+    if isinstance(conversion, NamedSignalConversion):
+        conversion = conversion._conversion
+    return int(conversion.numeric_scaled_to_raw(value))  # type: ignore[attr-defined]
+
+
+def _literal(value: float) -> str | None:
+    """A Python literal of a finite int or float that evaluates to the same object value and
+    type (repr round-trips floats exactly); None for an infinite bound (no comparison)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f'bound {value!r} is not a number')
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return repr(value)
+
+
+def _packs_apart(message: Message) -> bool:
+    """Whether cantools' two bitstruct formats place every signal at its own bits.
+
+    cantools lays each byte order's signals out in one format, in start-bit order, with
+    padding between them; overlapping signals (some real-car DBCs have them) shift the later
+    ones, which a shift-and-or encoder would not reproduce: those messages keep cantools.
+    """
+    intel = sorted((s.start, s.length) for s in message.signals
+                   if s.byte_order == 'little_endian')
+    motorola = sorted((_network_msb(s.start), s.length) for s in message.signals
+                      if s.byte_order != 'little_endian')
+    for layout in (intel, motorola):
+        end = 0
+        for first, width in layout:
+            if first < end:
+                return False
+            end = first + width
+    return True
+
+
+def compile_encoder(message: Message, bounds: tuple[tuple[str, float, float], ...],
+                    counter_signal: str | None) -> CompiledEncoder | None:
+    """The compiled encoder of ``message`` with ``VehicleNetwork.encode``'s semantics.
+
+    ``bounds`` gives each signal's (name, low, high) saturation bounds in ``message.signals``
+    order (low/high may be +-inf); ``counter_signal`` is set from the counter argument as is,
+    without saturation. None when the message is not covered (the caller keeps cantools).
+    """
+    if message.is_container or message.is_multiplexed():
+        return None
+    length = message.length
+    frame_bits = 8 * length
+    if not _packs_apart(message):
+        return None
+    body: list[str] = ['get = signals.get', 'le = 0', 'be = 0']
+    any_le = any_be = False
+    for signal, (name, low, high) in zip(message.signals, bounds, strict=True):
+        if signal.name != name or signal.length <= 0 or signal.length > 64:
+            return None
+        width = signal.length
+        if signal.is_signed:
+            lowest, highest = -(1 << (width - 1)), (1 << (width - 1)) - 1
+        else:
+            lowest, highest = 0, (1 << width) - 1
+        if signal.byte_order == 'little_endian':
+            if signal.start < 0 or signal.start + width > frame_bits:
+                return None
+            shift, target = signal.start, 'le'
+            any_le = True
+        else:
+            msb = _network_msb(signal.start)
+            shift, target = frame_bits - msb - width, 'be'
+            if msb < 0 or shift < 0:
+                return None
+            any_be = True
+        if name == counter_signal:
+            lines = ['v = counter']
+            checked = True
+        else:
+            lines = [f'v = float(get({name!r}, 0.0))', 'if v != v:', '    v = 0.0']
+            low_text, high_text = _literal(low), _literal(high)
+            if low_text is not None:
+                lines += [f'if v < {low_text}:', f'    v = {low_text}']
+            if high_text is not None:
+                lines += [f'if v > {high_text}:', f'    v = {high_text}']
+            checked = low_text is None or high_text is None
+            if not checked:
+                # raw(v) is monotonic in v: both bounds' raws in range proves every v's.
+                try:
+                    ends = (_numeric_raw(signal.conversion, low),
+                            _numeric_raw(signal.conversion, high))
+                except (ValueError, OverflowError, TypeError, ZeroDivisionError):
+                    return None
+                checked = not all(lowest <= end <= highest for end in ends)
+        raw = _raw_lines(signal.conversion, 'v')
+        if raw is None:
+            return None
+        lines += raw
+        if checked:
+            lines += [f'if r < {lowest} or r > {highest}:', '    raise OverflowError(r)']
+        value = f'(r & {(1 << width) - 1})' if signal.is_signed else 'r'
+        lines.append(f'{target} |= {value} << {shift}' if shift else f'{target} |= {value}')
+        body += lines
+    if any_le and any_be:
+        body.append(f"return (be | int.from_bytes(le.to_bytes({length}, 'little'), 'big'))"
+                    f".to_bytes({length}, 'big')")
+    elif any_le:
+        body.append(f"return le.to_bytes({length}, 'little')")
+    else:
+        body.append(f"return be.to_bytes({length}, 'big')")
+    source = 'def encode(signals, counter):\n' + ''.join(f'    {line}\n' for line in body)
+    namespace: dict[str, object] = {}
+    exec(compile(source, f'<dbc encoder {message.name}>', 'exec'), namespace)  # noqa: S102
+    encoder: CompiledEncoder = namespace['encode']  # type: ignore[assignment]
+    return encoder
