@@ -200,11 +200,11 @@ CROSSVAL = {
         'periodicity': (148, 9), 'range': (0, 0), 'burst': (0, 0), 'kinematic': (0, 0),
         'overall': (148, 9)}),
     'fuzzing_attack_1': (10376, {
-        'periodicity': (2, 2), 'range': (0, 0), 'burst': (0, 0), 'kinematic': (0, 0),
-        'overall': (2, 2)}),
+        'periodicity': (2, 1), 'range': (0, 0), 'burst': (0, 0), 'kinematic': (0, 0),
+        'overall': (2, 1)}),
     'reverse_light_off_attack_1': (37251, {
-        'periodicity': (3, 2), 'range': (104, 9), 'burst': (0, 0), 'kinematic': (19, 1),
-        'overall': (126, 12)}),
+        'periodicity': (3, 2), 'range': (104, 2), 'burst': (0, 0), 'kinematic': (19, 1),
+        'overall': (126, 5)}),
 }
 
 

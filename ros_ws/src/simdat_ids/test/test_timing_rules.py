@@ -155,6 +155,22 @@ def test_alert_events_merge_one_rule_on_one_id_with_hysteresis() -> None:
     assert len(alert_events(builder.build(), t_ns, ids.astype(np.int64), 1.0, only_late)) == 2
 
 
+def test_alert_events_of_a_slow_id_alerted_on_consecutive_frames_are_one() -> None:
+    # Id 1 sends every 2 s (id 2 every 0.5 s in between): alerts on its frames 0, 1, 2 are
+    # consecutive alerts of one id, one event although 2 s > the 1 s gap; after its clean
+    # frame 3, the alert on frame 4 starts a second event.
+    t_s = np.arange(0, 10.01, 0.5)
+    ids = np.where(np.isclose(t_s % 2.0, 0.0), 1, 2).astype(np.int64)
+    t_ns = np.rint(t_s * 1e9).astype(np.int64)
+    slow = np.nonzero(ids == 1)[0]
+    builder = AlertBuilder(RULE_PERIODICITY)
+    builder.add(slow[[0, 1, 2, 4]], np.ones(4), 0.0, 0, 'x')
+    events = alert_events(builder.build(), t_ns, ids, 1.0)
+    assert events.alerts.tolist() == [3, 1]
+    assert events.first_index.tolist() == [slow[0], slow[4]]
+    assert events.last_index.tolist() == [slow[2], slow[4]]
+
+
 def test_a_second_frame_in_a_slot_is_flagged_not_its_genuine_neighbour() -> None:
     model = clock_offset.calibrate(Features.of(ecu(13, 0.02, 5.0, jitter_s=2e-4)), PROFILE)
     assert model.one_per_slot.tolist() == [True]
