@@ -28,7 +28,6 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from simdat_supervisor.can.bits import data_frame_bits
 from simdat_supervisor.can.forensic_bus import ForensicBus
 from simdat_vehicle.can.frame import CanFrame
 
@@ -50,7 +49,6 @@ def _steady(can_id: int, n: int) -> bytes:
 
 def run_once(payload: Callable[[int, int], bytes], ticks: int) -> dict[str, float]:
     """One closed-loop run: simulated seconds, frames, bits, and wall/CPU seconds spent."""
-    data_frame_bits.cache_clear()
     clock, cpu = time.perf_counter, time.process_time
     bus = ForensicBus(500_000)
     bus.submit(CanFrame(i, payload(i, n), sender='bench', queued_time_ns=n * PERIOD_NS)

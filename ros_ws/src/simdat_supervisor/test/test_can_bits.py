@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from simdat_supervisor.can.bits import (
     arbitration_key,
+    bits_after_header,
     crc15,
     data_frame_bits,
     frame_bit_stream,
     frame_bits,
+    header_key,
+    header_state,
     no_stuff_bits,
     stuff_bit_count,
     wire_bits,
@@ -129,4 +133,25 @@ def test_table_length_equals_bit_by_bit_stuffing(extended: bool, raw_id: int,
     can_id = raw_id if extended else raw_id & 0x7FF
     value, width = frame_bit_stream(can_id, bytes(data), extended)
     expected = width + stuff_bit_count(value, width) + 13
-    assert data_frame_bits.__wrapped__(can_id, bytes(data), extended) == expected
+    assert data_frame_bits(can_id, bytes(data), extended) == expected
+
+
+def test_fast_length_equals_wire_on_random_frames() -> None:
+    # The 16-bit-chunk length against the bit-exact encoder (wire_bits: header, CRC-15 by
+    # the shift register, stuffing bit by bit) on 20 000 seeded random frames, a third of
+    # them made of run-heavy bytes, every DLC, both ID kinds; through the forensic bus's
+    # cached path and the plain function.
+    rng = np.random.default_rng(20261215)
+    runs = np.array([0x00, 0xFF, 0x0F, 0xF0, 0x1F, 0xE0, 0x83, 0x7C, 0x3C, 0xC3], np.uint8)
+    header = {}
+    for index in range(20_000):
+        dlc = int(rng.integers(0, 9))
+        extended = bool(rng.integers(0, 2))
+        can_id = int(rng.integers(0, (1 << 29) if extended else (1 << 11)))
+        data = (rng.choice(runs, dlc) if index % 3 == 0
+                else rng.integers(0, 256, dlc, dtype=np.uint8)).tobytes()
+        expected = len(wire_bits(can_id, data, extended))
+        key = header_key(can_id, dlc, extended)
+        state = header.setdefault(key, header_state(can_id, dlc, extended))
+        assert bits_after_header(state, data) == expected, (hex(can_id), data.hex())
+        assert data_frame_bits(can_id, data, extended) == expected, (hex(can_id), data.hex())

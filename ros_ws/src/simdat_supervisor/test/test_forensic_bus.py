@@ -207,3 +207,25 @@ def test_errors() -> None:
     with pytest.raises(InterconnectError, match='negative queued_time_ns'):
         bus.submit([CanFrame(1, b'', queued_time_ns=-5)])
     assert BusWindow(0, 0, (), 0, 0).load == 0.0
+
+
+def test_length_cache_stays_bounded_and_exact() -> None:
+    # An ID fuzzer (5 000 extended IDs) and one ID with 300 payloads: the bus's length cache
+    # is capped (4096 IDs, 64 payloads each) and every frame still takes its exact length.
+    rng = random.Random(14)
+    frames = [_frame(rng.randrange(1 << 29), data=rng.randbytes(8), extended=True)
+              for _ in range(5_000)]
+    frames += [_frame(0x7FF, data=bytes((n & 0xFF, n >> 8, 0, 0))) for n in range(300)]
+    bus = ForensicBus()
+    bus.submit(frames)
+    lengths = bus._lengths
+    assert len(lengths) <= forensic_bus._MAX_IDS
+    assert all(len(known[1]) <= forensic_bus._MAX_PAYLOADS for known in lengths.values())
+    window = bus.advance(3 * 10 ** 9)  # 5 300 frames of <= 160 bits
+    assert len(window.frames) == len(frames)
+    start_ns = 0
+    for delivered in window.frames:
+        assert delivered.bus_time_ns == _eof_ns(start_ns, delivered)
+        start_ns = _end_ns(start_ns, delivered)
+    assert window.bits == sum(data_frame_bits(f.arbitration_id, f.data, f.is_extended_id)
+                              for f in frames)

@@ -21,7 +21,9 @@ lengths again and again.
 
 from __future__ import annotations
 
-from functools import lru_cache
+import struct
+from array import array
+from typing import NamedTuple
 
 import numpy as np
 
@@ -140,53 +142,106 @@ for _ in range(7):
 _CRC15_AT = tuple(tuple(_CRC15_SHIFTED[dlc - 1 - position] for position in range(dlc))
                   for dlc in range(9))
 
-# Stuffing with the count carried in the state: (stuff bits * 10 + run * 2 + last) << w |
-# chunk -> the same after the chunk; 8-bit chunks for data bytes, 8 + 7 bits for the CRC.
-# The count starts at 0 after the header: 64 data + 15 CRC bits hold at most 20 stuff bits
-# (one after the first bit, then one per 4), so every entry is a small int (<= 209).
-_MAX_STUFFED = 20
+# Fast exact length, 16 bits at a time (the hot path of the forensic bus). After the header
+# the stuffing automaton is in one of 8 states, s = (run - 1) * 2 + last bit (run 1..4: SOF
+# starts a run, a run of 5 is stuffed at once). _STUFF16[s << 16 | chunk] is
+# stuff bits * 8 + the state after 16 MSB-first bits (< 40: bytes hold it, 512 kB, and stay
+# in cache; tuples of ints did not), _STUFF15 / _STUFF8 the same after the 15 CRC bits / one
+# byte. _CRC15_PAIR[m][hi << 8 | lo] is the CRC of two data bytes followed by m more bytes.
 
 
-def _make_counting_stuff_table(width: int) -> tuple[int, ...]:
-    """Built with numpy at import (a Python loop over its 53 760 entries takes ~20 ms)."""
-    plain = np.array(_STUFF8 if width == 8 else _STUFF7, dtype=np.int64).reshape(10, -1, 2)
-    stuffed = np.arange(_MAX_STUFFED + 1)[:, None, None]
-    counted = np.minimum(stuffed + plain[None, :, :, 1], _MAX_STUFFED) * 10 + plain[..., 0]
-    return tuple(counted.ravel().tolist())
+def _stuff_tables() -> tuple[bytes, bytes, bytes]:
+    """_STUFF16, _STUFF15, _STUFF8_COUNT from the per-byte automaton tables, with numpy."""
+    eight, seven = (np.array(table, dtype=np.uint8).reshape(10, -1, 2)
+                    for table in (_STUFF8, _STUFF7))
+    # stuff bits * 8 + 8-state after, from every 10-state
+    step8, step7 = (table[..., 1] * 8 + table[..., 0] - 2 for table in (eight, seven))
+    after, first = eight[2:, :, 0], step8[2:] & 0xF8  # from s = 10-state - 2, one byte
+    wide, fifteen = (first[..., None] + second[after] for second in (step8, step7))
+    return wide.tobytes(), fifteen.tobytes(), step8[2:].tobytes()
 
 
-_COUNT8 = _make_counting_stuff_table(8)
-_COUNT7 = _make_counting_stuff_table(7)
+_STUFF16, _STUFF15, _STUFF8_COUNT = _stuff_tables()
+_SHIFTED = [np.array(table, dtype=np.uint16) for table in _CRC15_SHIFTED]
+_CRC15_PAIR = tuple(array('H', np.bitwise_xor.outer(_SHIFTED[m + 1], _SHIFTED[m]).tobytes())
+                    for m in range(7))
+_PAIR6, _PAIR4, _PAIR2, _PAIR0 = (_CRC15_PAIR[m] for m in (6, 4, 2, 0))
+_UNPACK8 = struct.Struct('>4H').unpack
 
 
-@lru_cache(maxsize=4096)
-def _header_state(arbitration_id: int, dlc: int,
-                  is_extended_id: bool) -> tuple[int, int, int]:
-    """After SOF..DLC of a data frame: the CRC register shifted over ``dlc`` data bytes, the
-    stuffing state (run * 2 + last bit) and the header's stuff bits plus the fixed bits."""
+class HeaderState(NamedTuple):
+    """A data frame's state after SOF..DLC, shared by every frame with its ID and DLC."""
+
+    crc: int
+    """The CRC-15 register of the header, shifted over ``dlc`` zero data bytes."""
+    state: int
+    """Stuffing automaton after the header: (run - 1) * 2 + last bit."""
+    fixed_bits: int
+    """Every bit but the stuff bits of data and CRC: header incl. its stuff bits, data, CRC,
+    delimiters, ACK, EOF and intermission."""
+
+
+def header_state(arbitration_id: int, dlc: int, is_extended_id: bool) -> HeaderState:
+    """The header part of ``data_frame_bits`` (callers cache it per ID, DLC and IDE)."""
     header, width = _header(arbitration_id, dlc, is_extended_id)
     run, last, stuffed = 0, 0, 0
     for shift in range(width - 1, -1, -1):
         run, last, extra = _stuff_step(run, last, (header >> shift) & 1)
         stuffed += extra
-    fixed_bits = width + 8 * dlc + CRC_BITS + TRAILER_BITS
-    return _shift_bytes(crc15(header, width), dlc), (run << 1) | last, fixed_bits + stuffed
+    fixed_bits = width + 8 * dlc + CRC_BITS + TRAILER_BITS + stuffed
+    return HeaderState(_shift_bytes(crc15(header, width), dlc), (run - 1) * 2 + last,
+                       fixed_bits)
 
 
-@lru_cache(maxsize=1 << 16)
+def bits_after_header(header: HeaderState, data: bytes) -> int:
+    """Exact length in bits of the frame with ``header`` (its ID and DLC) and ``data``.
+
+    8 data bytes: 4 CRC and 5 stuffing lookups (16-bit chunks, then the 15 CRC bits);
+    other lengths byte by byte.
+    """
+    crc, state, bits = header
+    if len(data) == 8:
+        a, b, c, d = _UNPACK8(data)
+        crc ^= _PAIR6[a] ^ _PAIR4[b] ^ _PAIR2[c] ^ _PAIR0[d]
+        stuff = _STUFF16
+        step = stuff[state << 16 | a]
+        bits += step >> 3
+        step = stuff[(step & 7) << 16 | b]
+        bits += step >> 3
+        step = stuff[(step & 7) << 16 | c]
+        bits += step >> 3
+        step = stuff[(step & 7) << 16 | d]
+        return bits + (step >> 3) + (_STUFF15[(step & 7) << 15 | crc] >> 3)
+    stuff = _STUFF8_COUNT
+    for table, byte in zip(_CRC15_AT[len(data)], data, strict=True):
+        crc ^= table[byte]
+        step = stuff[state << 8 | byte]
+        bits += step >> 3
+        state = step & 7
+    return bits + (_STUFF15[state << 15 | crc] >> 3)
+
+
+_HEADERS: dict[int, HeaderState] = {}
+_MAX_HEADERS = 4096  # bounded: an ID fuzzer must not grow it without limit
+
+
+def header_key(arbitration_id: int, dlc: int, is_extended_id: bool) -> int:
+    """One int per (ID, DLC, IDE), the key of header caches."""
+    return arbitration_id << 5 | dlc << 1 | is_extended_id
+
+
 def data_frame_bits(arbitration_id: int, data: bytes, is_extended_id: bool = False) -> int:
     """Exact length of a data frame in bits, incl. stuff bits and the 3-bit intermission.
 
-    Hot path of the forensic bus: header state cached per (ID, DLC), then one CRC lookup and
-    one stuffing lookup per data byte, and two stuffing lookups for the CRC sequence.
+    The header state is cached per (ID, DLC, IDE), up to 4096 of them (then started afresh).
     """
-    crc, state, header_bits = _header_state(arbitration_id, len(data), is_extended_id)
-    count8 = _COUNT8
-    for table, byte in zip(_CRC15_AT[len(data)], data, strict=True):
-        crc ^= table[byte]
-        state = count8[(state << 8) | byte]
-    state = _COUNT7[(count8[(state << 8) | (crc >> 7)] << 7) | (crc & 0x7F)]
-    return header_bits + state // 10
+    key = arbitration_id << 5 | len(data) << 1 | is_extended_id
+    header = _HEADERS.get(key)
+    if header is None:
+        if len(_HEADERS) >= _MAX_HEADERS:
+            _HEADERS.clear()
+        header = _HEADERS[key] = header_state(arbitration_id, len(data), is_extended_id)
+    return bits_after_header(header, data)
 
 
 def frame_bits(frame: CanFrame) -> int:

@@ -26,7 +26,14 @@ import heapq
 from dataclasses import dataclass
 from typing import Iterable
 
-from simdat_supervisor.can.bits import INTERMISSION_BITS, arbitration_key, data_frame_bits
+from simdat_supervisor.can.bits import (
+    INTERMISSION_BITS,
+    HeaderState,
+    arbitration_key,
+    bits_after_header,
+    data_frame_bits,
+    header_state,
+)
 from simdat_supervisor.can.bus_faults import (
     ERROR_DELIMITER_BITS,
     ERROR_FLAG_BITS,
@@ -41,6 +48,11 @@ from simdat_supervisor.errors import ConfigError, InterconnectError
 from simdat_vehicle.can.frame import CanFrame
 
 NS_PER_S = 1_000_000_000
+# Frame lengths by content: per (ID, DLC, IDE) its header state and up to _MAX_PAYLOADS
+# payloads' lengths (steady signals and alive counters repeat), for up to _MAX_IDS of them;
+# full means started afresh, so memory stays bounded whatever the traffic (an ID fuzzer).
+_MAX_IDS = 4096
+_MAX_PAYLOADS = 64
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,6 +144,7 @@ class ForensicBus:
         # Released and waiting for arbitration: (key, queued_time_ns, seq, bits, frame).
         self._ready: list[tuple[int, int, int, int, CanFrame]] = []
         self._seq = 0
+        self._lengths: dict[int, tuple[HeaderState, dict[bytes, int]]] = {}
         # On the bus but not yet delivered: (frame, eof_ns, bits).
         self._in_flight: tuple[CanFrame, int, int] | None = None
         # The bus is busy until here (end of the last frame's intermission).
@@ -155,6 +168,7 @@ class ForensicBus:
         part in the first arbitration of the next window.
         """
         future, ready, push = self._future, self._ready, heapq.heappush
+        lengths = self._lengths
         # Every arbitration still to come starts at or after the end of the last window.
         eligible_ns = self._window_start_ns
         seq = self._seq
@@ -164,16 +178,32 @@ class ForensicBus:
                 raise InterconnectError(
                     f'CAN id 0x{frame.arbitration_id:X} from {frame.sender!r}: '
                     f'negative queued_time_ns {release_ns}')
-            can_id, extended = frame.arbitration_id, frame.is_extended_id
-            # arbitration_key(can_id, False) inlined: this loop is the hot path
+            can_id, extended, data = frame.arbitration_id, frame.is_extended_id, frame.data
+            # arbitration_key(can_id, False) and bits.header_key inlined: the hot path
             key = arbitration_key(can_id, True) if extended else can_id << 21
-            bits = data_frame_bits(can_id, frame.data, extended)
+            known = lengths.get(can_id << 5 | len(data) << 1 | extended)
+            if known is None:
+                known = self._known(can_id, len(data), extended)
+            bits = known[1].get(data)
+            if bits is None:
+                bits = bits_after_header(known[0], data)
+                if len(known[1]) < _MAX_PAYLOADS:
+                    known[1][data] = bits
             if release_ns <= eligible_ns:
                 push(ready, (key, release_ns, seq, bits, frame))
             else:
                 push(future, (release_ns, seq, key, bits, frame))
             seq += 1
         self._seq = seq
+
+    def _known(self, can_id: int, dlc: int,
+               extended: bool) -> tuple[HeaderState, dict[bytes, int]]:
+        """The length cache entry of (ID, DLC, IDE), made on first use."""
+        if len(self._lengths) >= _MAX_IDS:
+            self._lengths.clear()
+        known = self._lengths[can_id << 5 | dlc << 1 | extended] = (
+            header_state(can_id, dlc, extended), {})
+        return known
 
     def advance(self, end_ns: int) -> BusWindow:
         """Simulate the bus from the end of the previous window up to ``end_ns``.

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 MAX_STANDARD_ID = 0x7FF
 MAX_EXTENDED_ID = 0x1FFFFFFF
@@ -26,23 +26,34 @@ class CanFrame:
     queued_time_ns: int = 0
     bus_time_ns: int = NOT_SENT_NS
 
-    def __init__(self, arbitration_id: int, data: bytes, is_extended_id: bool = False,
-                 sender: str = '', tick: int = 0, queued_time_ns: int = 0,
-                 bus_time_ns: int = NOT_SENT_NS) -> None:
-        # Hand-written: every frame of a run is built at least twice (queued, delivered), and
-        # the slot setters cost half of the frozen dataclass's object.__setattr__ calls.
+    def __new__(cls, arbitration_id: int, data: bytes, is_extended_id: bool = False,
+                sender: str = '', tick: int = 0, queued_time_ns: int = 0,
+                bus_time_ns: int = NOT_SENT_NS) -> CanFrame:
+        """A checked frame: the ID within 11 (or 29, extended) bits, at most 8 data bytes."""
+        # Hand-written, and in __new__: every frame of a run is built at least twice (queued,
+        # delivered). Plain slot stores on a twin layout, then __class__ assignment (CPython
+        # checks that the layouts are equal), cost a third of the frozen slots' setters, and
+        # no __init__ is left for type() to call.
         limit = MAX_EXTENDED_ID if is_extended_id else MAX_STANDARD_ID
         if not 0 <= arbitration_id <= limit:
             raise ValueError(f'CAN id 0x{arbitration_id:X} out of range (max 0x{limit:X})')
         if len(data) > 8:
             raise ValueError(f'CAN id 0x{arbitration_id:X}: {len(data)} data bytes > 8')
-        _SET_ID(self, arbitration_id)
-        _SET_DATA(self, data)
-        _SET_EXTENDED(self, is_extended_id)
-        _SET_SENDER(self, sender)
-        _SET_TICK(self, tick)
-        _SET_QUEUED(self, queued_time_ns)
-        _SET_BUS_TIME(self, bus_time_ns)
+        frame = _NEW(_Unfrozen)
+        frame.arbitration_id = arbitration_id
+        frame.data = data
+        frame.is_extended_id = is_extended_id
+        frame.sender = sender
+        frame.tick = tick
+        frame.queued_time_ns = queued_time_ns
+        frame.bus_time_ns = bus_time_ns
+        frame.__class__ = cls  # type: ignore[assignment]
+        return frame  # type: ignore[return-value]
+
+    def __getnewargs__(self) -> tuple[int, bytes, bool, str, int, int, int]:
+        """The constructor's arguments, for copy and pickle (``__new__`` needs them)."""
+        return (self.arbitration_id, self.data, self.is_extended_id, self.sender, self.tick,
+                self.queued_time_ns, self.bus_time_ns)
 
     @property
     def dlc(self) -> int:
@@ -54,6 +65,17 @@ class CanFrame:
         return replace(self, bus_time_ns=bus_time_ns)
 
 
-# The slots' own setters (they bypass the frozen __setattr__, which only guards users).
-_SET_ID, _SET_DATA, _SET_EXTENDED, _SET_SENDER, _SET_TICK, _SET_QUEUED, _SET_BUS_TIME = (
-    vars(CanFrame)[f.name].__set__ for f in fields(CanFrame))
+class _Unfrozen:
+    """CanFrame's slot layout without its frozen ``__setattr__``: ``__new__`` fills one."""
+
+    __slots__ = CanFrame.__slots__
+    arbitration_id: int
+    data: bytes
+    is_extended_id: bool
+    sender: str
+    tick: int
+    queued_time_ns: int
+    bus_time_ns: int
+
+
+_NEW = object.__new__
