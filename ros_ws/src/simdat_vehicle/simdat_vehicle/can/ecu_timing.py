@@ -194,6 +194,13 @@ class CyclicSchedule:
             self.scale = min(raw, params.max_scale)
         else:
             self.scale = 0.0
+        # Per-instance constants of _draw, read once (it runs for every frame of the run).
+        self._jitter_bound_ns = self.scale * cycle_time_ns
+        self._shape = self._params.shape
+        self._overrun_probability = self._params.overrun_probability
+        self._skip_probability = self._params.skip_probability
+        self._boot_ns = self._clock.boot_offset_ns
+        self._rate = 1.0 + self._clock.drift_ppm * PPM
         self._n = 0
         self._last_ns = -1
         self._next: int | None = None  # next release, None if that instance is skipped
@@ -201,19 +208,24 @@ class CyclicSchedule:
         self._draw()
 
     def _draw(self) -> None:
-        """Draw instance ``self._n`` (jitter, overrun, skip): always the same 4 numbers."""
+        """Draw instance ``self._n`` (jitter, overrun, skip): always the same 4 numbers.
+
+        The arithmetic is EcuClock.to_global_ns's and the order of the draws is fixed (3
+        uniforms, then the beta), so the instants are the same for any tick length.
+        """
         n, period = self._n, self.cycle_time_ns
         local = float(self.start_delay_ns + n * period)
         skip = False
         if self._enabled:
-            c = self._params
-            u_skip, u_over, u_frac = self._rng.random(3)
-            x = float(self._rng.beta(c.shape, c.shape))
-            local += self.scale * period * x
-            if u_over < c.overrun_probability:
+            rng = self._rng
+            u_skip, u_over, u_frac = rng.random(3).tolist()
+            local += self._jitter_bound_ns * rng.beta(self._shape, self._shape)
+            if u_over < self._overrun_probability:
                 local += u_frac * self._overrun_max * period
-            skip = n > 0 and u_skip < c.skip_probability
-        release = max(self._clock.to_global_ns(local), self._last_ns + 1)
+            skip = n > 0 and u_skip < self._skip_probability
+        release = self._boot_ns + int(round(local / self._rate))
+        if release <= self._last_ns:
+            release = self._last_ns + 1
         self._next = None if skip else release
         self._due_ns = release
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
@@ -33,6 +34,8 @@ from simdat_vehicle.can.ecu_timing import (
 )
 from simdat_vehicle.can.frame import CanFrame
 from simdat_vehicle.can.secoc import SecOcSender
+
+_NO_VALUES: Mapping[str, float] = MappingProxyType({})
 
 
 @dataclass
@@ -61,6 +64,7 @@ class CyclicTransmitter:
         self.timing_params = timing if timing is not None else default_ecu_timing()
         self.specs: tuple[MessageSpec, ...] = network.specs_sent_by(ecu)
         self._counters: dict[str, int] = {}
+        self._event_scaling: dict[str, tuple[tuple[str, float, float], ...]] = {}
         self.reset(0)
 
     def reset(self, seed: int = 0) -> None:
@@ -74,15 +78,23 @@ class CyclicTransmitter:
             s.name: _EventState(self.timing.event_rng(s.name))
             for s in self.specs if s.event_triggered}
         self._last_tx_ns: dict[str, int] = {}
+        # What frames() visits per message, in spec order: (spec, cyclic schedule or None,
+        # event state or None).
+        self._plan = tuple((s, self._cyclic.get(s.name), self._events.get(s.name))
+                           for s in self.specs)
 
     def _raw_values(self, spec: MessageSpec, values: Mapping[str, float]) -> tuple[int, ...]:
-        message = self.network.database.get_message_by_name(spec.name)
+        scaling = self._event_scaling.get(spec.name)
+        if scaling is None:
+            message = self.network.database.get_message_by_name(spec.name)
+            scaling = self._event_scaling[spec.name] = tuple(
+                (name, float(message.get_signal_by_name(name).offset),
+                 float(message.get_signal_by_name(name).scale))
+                for name in spec.event_signals)
         out = []
-        for name in spec.event_signals:
-            signal = message.get_signal_by_name(name)
+        for name, offset, scale in scaling:
             value = float(values.get(name, 0.0))
-            out.append(0 if math.isnan(value) else
-                       int(round((value - float(signal.offset)) / float(signal.scale))))
+            out.append(0 if math.isnan(value) else int(round((value - offset) / scale)))
         return tuple(out)
 
     def _event_releases(self, spec: MessageSpec, state: _EventState, start_ns: int,
@@ -108,31 +120,39 @@ class CyclicTransmitter:
         start_ns = tick * tick_period_ns
         end_ns = start_ns + tick_period_ns
         frames = []
-        for spec in self.specs:
-            values = signals.get(spec.name, {})
-            releases: list[int] = []
-            schedule = self._cyclic.get(spec.name)
-            if schedule is not None:
-                releases.extend(schedule.releases_before(end_ns))
-            event = self._events.get(spec.name)
+        counters = self._counters
+        encode = self.network.encode
+        for spec, schedule, event in self._plan:
+            values = signals.get(spec.name, _NO_VALUES)
+            releases = schedule.releases_before(end_ns) if schedule is not None else []
             if event is not None:
-                for t in self._event_releases(spec, event, start_ns, end_ns, values):
-                    releases.append(t)
-            last = self._last_tx_ns.get(spec.name)
-            for release_ns in sorted(releases):
-                release_ns = max(release_ns, start_ns)
+                releases.extend(self._event_releases(spec, event, start_ns, end_ns, values))
+            if not releases:
+                continue
+            if len(releases) > 1:
+                releases.sort()
+            name = spec.name
+            last = self._last_tx_ns.get(name)
+            for release_ns in releases:
+                if release_ns < start_ns:
+                    release_ns = start_ns
                 if last is not None and release_ns < last + spec.delay_time_ns:
                     release_ns = last + spec.delay_time_ns  # GenMsgDelayTime holds it back
                     if release_ns >= end_ns:
                         continue  # the next cyclic instance carries the value
-                counter = self._counters.get(spec.name, 0)
-                data = self.network.encode(spec.name, values, counter,
-                                           secoc=secoc if spec.secoc else None, tick=tick)
-                self._counters[spec.name] = next_counter(counter)
+                counter = counters.get(name, 0)
+                data = encode(name, values, counter,
+                              secoc=secoc if spec.secoc else None, tick=tick)
+                counters[name] = next_counter(counter)
                 frames.append(CanFrame(spec.frame_id, data, sender=self.sender, tick=tick,
                                        queued_time_ns=release_ns))
                 last = release_ns
             if last is not None:
-                self._last_tx_ns[spec.name] = last
-        frames.sort(key=lambda f: (f.queued_time_ns, f.arbitration_id))
+                self._last_tx_ns[name] = last
+        if len(frames) > 1:
+            frames.sort(key=_queue_order)
         return tuple(frames)
+
+
+def _queue_order(frame: CanFrame) -> tuple[int, int]:
+    return frame.queued_time_ns, frame.arbitration_id
