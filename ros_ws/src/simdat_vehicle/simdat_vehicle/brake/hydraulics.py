@@ -116,6 +116,13 @@ def commanded_pressure_pa(params: BrakeParams, decel_request_mps2: float) -> flo
                params.max_line_pressure_pa)
 
 
+def _at_rest(p_master: float, p_wheel: float, targets: tuple[float, ...]) -> bool:
+    """Both pressures +0.0 and every target zero: a sub-step then computes +0.0 for both
+    (0.0 + +-0.0 is +0.0, max(+0.0, 0.0) is +0.0), so the sub-steps can be skipped."""
+    return (p_master == 0.0 and p_wheel == 0.0 and math.copysign(1.0, p_master) > 0.0
+            and math.copysign(1.0, p_wheel) > 0.0 and not any(targets))
+
+
 def step(
     params: BrakeParams,
     state: BrakeModelState,
@@ -135,12 +142,20 @@ def step(
     c_q = params.orifice_coefficient_m3ps_per_sqrt_pa
     p_master = state.master_pressure_pa
     p_wheel = state.line_pressure_pa
+    if _at_rest(p_master, p_wheel, delayed):
+        delayed = ()   # released and nothing commanded: every sub-step keeps +0.0, +0.0
+    # compliance_m3_per_pa inlined, the same operations in the same order.
+    takeup_ratio = params.takeup_volume_m3 / params.takeup_pressure_pa
+    takeup_pa = params.takeup_pressure_pa
+    linear = params.linear_compliance_m3_per_pa
+    exp, sqrt, copysign = math.exp, math.sqrt, math.copysign
     for target in delayed:
         dp_master = booster_alpha * (target - p_master)
         p_master += max(-booster_limit, min(booster_limit, dp_master))
         dp = p_master - p_wheel
-        flow = c_q * math.copysign(math.sqrt(abs(dp)), dp)
-        dp_wheel = flow / compliance_m3_per_pa(params, p_wheel) * h
+        flow = c_q * copysign(sqrt(abs(dp)), dp)
+        compliance = takeup_ratio * exp(-max(p_wheel, 0.0) / takeup_pa) + linear
+        dp_wheel = flow / compliance * h
         # The valve limit, and no overshoot of the master pressure within one sub-step.
         dp_wheel = max(-gradient_limit, min(gradient_limit, dp_wheel))
         if abs(dp_wheel) > abs(dp):

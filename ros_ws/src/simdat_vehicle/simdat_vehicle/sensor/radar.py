@@ -25,6 +25,7 @@ changes only what the weather explains.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -58,9 +59,13 @@ def _p838_fit(table: tuple, log_f: float) -> float:
     return gaussians + (m * log_f + offset)
 
 
+@functools.lru_cache(maxsize=64)
 def p838_coefficients(frequency_hz: float, tilt_rad: float = 0.0,
                       elevation_rad: float = 0.0) -> tuple[float, float]:
-    """(k, alpha) of ITU-R P.838-3 eqs. 2..5; tilt 0 = horizontal, pi/2 = vertical."""
+    """(k, alpha) of ITU-R P.838-3 eqs. 2..5; tilt 0 = horizontal, pi/2 = vertical.
+
+    A pure function of its arguments, cached: the radar asks for the same carrier every tick.
+    """
     log_f = math.log10(frequency_hz / 1e9)
     k_h = 10.0 ** _p838_fit(_P838_KH, log_f)
     k_v = 10.0 ** _p838_fit(_P838_KV, log_f)
@@ -215,15 +220,16 @@ def step(
 ) -> tuple[RadarModelState, tuple[RadarTarget, ...], float, float]:
     """One tick: (state, detections, detection range [m], clutter-to-noise ratio [dB])."""
     phi = params.clutter_ar_coefficient
-    shock, u_chain, u_range, u_rate, u_az = rng.standard_normal(), *rng.random(4)
+    # Python floats of the same draws: numpy scalars make every later operation slower.
+    shock, u_chain, u_range, u_rate, u_az = float(rng.standard_normal()), *rng.random(4).tolist()
     deviation = phi * state.clutter_deviation_db + math.sqrt(1.0 - phi * phi) * (
         params.clutter_sigma_db * shock)
     clutter = clutter_mean_db(params, rain_mm_h) + deviation
     gamma = rain_specific_attenuation_db_per_km(params, rain_mm_h)
 
     detections: list[RadarTarget] = []
-    noise = rng.standard_normal((len(truth_targets), 3))
-    draws = rng.random(len(truth_targets))
+    noise = rng.standard_normal((len(truth_targets), 3)).tolist()
+    draws = rng.random(len(truth_targets)).tolist()
     for index, target in enumerate(truth_targets):
         if not (params.min_range_m <= target.range_m <= params.max_range_m
                 and abs(target.azimuth_rad) <= params.half_fov_rad):
@@ -231,10 +237,10 @@ def step(
         sinr = sinr_db(params, target.range_m, target.rcs_dbsm, gamma, clutter)
         if draws[index] < detection_probability(params, sinr):
             detections.append(RadarTarget(
-                range_m=target.range_m + params.range_noise_m * float(noise[index, 0]),
+                range_m=target.range_m + params.range_noise_m * noise[index][0],
                 range_rate_mps=target.range_rate_mps
-                + params.range_rate_noise_mps * float(noise[index, 1]),
-                azimuth_rad=target.azimuth_rad + params.azimuth_noise_rad * float(noise[index, 2]),
+                + params.range_rate_noise_mps * noise[index][1],
+                azimuth_rad=target.azimuth_rad + params.azimuth_noise_rad * noise[index][2],
                 snr_db=sinr))
 
     # Spurious clutter detection: a two-state Markov chain; a ghost keeps its place while on.
