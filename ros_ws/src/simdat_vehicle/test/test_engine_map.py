@@ -52,3 +52,33 @@ def test_bsfc_shape_and_fuel_cut():
     assert em.bsfc_gpkwh(MAP, 2000 * RPM, 20.0) > 1.5 * em.bsfc_gpkwh(MAP, 2000 * RPM, 150.0)
     assert em.fuel_rate_kgps(MAP, 3000 * RPM, 0.0) == 0.0  # overrun fuel cut
     assert em.fuel_rate_kgps(MAP, 800 * RPM, 0.0) > 0.0  # idling needs fuel
+
+
+
+def _reference_throttle(speed: float, demand: float) -> em.ThrottleSolution:
+    """throttle_for_torque before issue 14: bisect over the whole interpolated row."""
+    import bisect
+
+    i, f = em._speed_cell(MAP, speed)
+    row = em._row(MAP.torque_nm, i, f)
+    if demand >= row[-1]:
+        return em.ThrottleSolution(1.0, row[-1], demand > row[-1])
+    if demand <= row[0]:
+        return em.ThrottleSolution(0.0, row[0], demand < row[0])
+    j = bisect.bisect_right(row, demand) - 1
+    g = (demand - row[j]) / (row[j + 1] - row[j])
+    return em.ThrottleSolution((j + g) / (MAP.throttle_count - 1), demand, False)
+
+
+def test_throttle_for_torque_equals_the_materialised_row_search():
+    """The search that computes only the row entries it visits gives exactly the solution of
+    bisect over the whole speed-interpolated row, ties on row entries included."""
+    rng = np.random.Generator(np.random.PCG64(14))
+    for _ in range(3000):
+        speed = float(rng.uniform(0.0, 1.2 * MAP.max_speed_radps))
+        demand = float(rng.uniform(-80.0, 260.0))
+        assert em.throttle_for_torque(MAP, speed, demand) == _reference_throttle(speed, demand)
+    for speed in (900 * RPM, 2500 * RPM, 6000 * RPM):
+        i, f = em._speed_cell(MAP, speed)
+        for entry in em._row(MAP.torque_nm, i, f):
+            assert em.throttle_for_torque(MAP, speed, entry) == _reference_throttle(speed, entry)

@@ -177,13 +177,24 @@ def throttle_for_torque(emap: EngineMap, speed_radps: float, demand_nm: float) -
     speed-interpolated row. A demand outside the row is saturated and flagged.
     """
     i, f = _speed_cell(emap, speed_radps)
-    row = _row(emap.torque_nm, i, f)
-    if demand_nm >= row[-1]:
-        return ThrottleSolution(1.0, row[-1], demand_nm > row[-1])
-    if demand_nm <= row[0]:
-        return ThrottleSolution(0.0, row[0], demand_nm < row[0])
-    j = bisect.bisect_right(row, demand_nm) - 1
-    g = (demand_nm - row[j]) / (row[j + 1] - row[j])
+    lo, hi = emap.torque_nm[i], emap.torque_nm[i + 1]
+    # The entries of _row(emap.torque_nm, i, f), computed only where the search looks.
+    top = lo[-1] + f * (hi[-1] - lo[-1])
+    if demand_nm >= top:
+        return ThrottleSolution(1.0, top, demand_nm > top)
+    bottom = lo[0] + f * (hi[0] - lo[0])
+    if demand_nm <= bottom:
+        return ThrottleSolution(0.0, bottom, demand_nm < bottom)
+    first, last = 0, len(lo)   # bisect.bisect_right over the row
+    while first < last:
+        mid = (first + last) // 2
+        if demand_nm < lo[mid] + f * (hi[mid] - lo[mid]):
+            last = mid
+        else:
+            first = mid + 1
+    j = first - 1
+    row_j = lo[j] + f * (hi[j] - lo[j])
+    g = (demand_nm - row_j) / (lo[j + 1] + f * (hi[j + 1] - lo[j + 1]) - row_j)
     return ThrottleSolution((j + g) / (emap.throttle_count - 1), demand_nm, False)
 
 
