@@ -221,15 +221,17 @@ def step(
     """One tick: (state, detections, detection range [m], clutter-to-noise ratio [dB])."""
     phi = params.clutter_ar_coefficient
     # Python floats of the same draws: numpy scalars make every later operation slower.
-    shock, u_chain, u_range, u_rate, u_az = float(rng.standard_normal()), *rng.random(4).tolist()
+    shock = float(rng.standard_normal())
+    uniforms: list[float] = rng.random(4).tolist()
+    u_chain, u_range, u_rate, u_az = uniforms
     deviation = phi * state.clutter_deviation_db + math.sqrt(1.0 - phi * phi) * (
         params.clutter_sigma_db * shock)
     clutter = clutter_mean_db(params, rain_mm_h) + deviation
     gamma = rain_specific_attenuation_db_per_km(params, rain_mm_h)
 
     detections: list[RadarTarget] = []
-    noise = rng.standard_normal((len(truth_targets), 3)).tolist()
-    draws = rng.random(len(truth_targets)).tolist()
+    noise: list[list[float]] = rng.standard_normal((len(truth_targets), 3)).tolist()
+    draws: list[float] = rng.random(len(truth_targets)).tolist()
     for index, target in enumerate(truth_targets):
         if not (params.min_range_m <= target.range_m <= params.max_range_m
                 and abs(target.azimuth_rad) <= params.half_fov_rad):
