@@ -90,11 +90,17 @@ class FrameStream:
         integrity, secoc, secured = self._integrity, self._secoc, self._secured
         grid_rows: list[int] = []
         grid_env: list[int] = []
+        grid = self._grid is not None
+        clock, clock_periodic = (self._clock, self._clock_periodic) if grid else ({}, [])
+        with_integrity = integrity is not None
         kin.begin_batch()
         env = self._env
+        if env is None:
+            env = times[0] if n else 0
         for row in range(n):
             t, key, dlc = times[row], keys[row], dlcs[row]
-            env = t if env is None or t > env else env
+            if t > env:
+                env = t
             f = FrameView(row, key, env, dlc, raw[8 * row: 8 * row + 8], last.get(key))
             sigs = signals.get(key)
             if sigs is not None:
@@ -102,16 +108,16 @@ class FrameStream:
                 for name, value in f.phys.items():
                     latest[name] = (env, value)
             timing.frame(f, out)
-            if self._grid is not None:
-                c = self._clock.get(key, -1)
-                if c >= 0 and self._clock_periodic[c]:
+            if grid:
+                c = clock.get(key, -1)
+                if c >= 0 and clock_periodic[c]:
                     grid_rows.append(row)
                     grid_env.append(env)
             rng.frame(f, out)
             burst.frame(f, out)
             kin.frame(f, out)
-            if integrity is not None:
-                integrity.frame(f, out)
+            if with_integrity:
+                integrity.frame(f, out)  # type: ignore[union-attr]
             if key in secured:
                 assert secoc is not None
                 got = secoc.check_frame(key, f.data[:dlc], t)
@@ -119,7 +125,8 @@ class FrameStream:
                     out.append((row, RULE_SECOC, got[1], 1.0, 0.0, got[0]))
             f.prev = None  # only the last frame of an id is kept
             last[key] = f
-        self._env = env
+        if n:
+            self._env = env
         kin.end_batch(out)
         ids = batch.arbitration_id
         alerts = [Alert(rule, int(ids[row]), row + index_offset, times[row], residual,

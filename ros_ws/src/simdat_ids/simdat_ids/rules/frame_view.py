@@ -74,11 +74,15 @@ class FrameView:
 
     def decode(self, signals: list[ScalarSignal]) -> None:
         """Decode the signals of this frame's id that its DLC carries."""
+        # ScalarSignal.raw inlined: this runs for every signal of every frame.
+        dlc, raws, phys, le = self.dlc, self.raw, self.phys, self.word_le
         for sig in signals:
-            if self.dlc >= sig.needed:
-                raw = sig.raw(self)
-                self.raw[sig.name] = raw
-                self.phys[sig.name] = raw * sig.scale + sig.offset
+            if dlc >= sig.needed:
+                raw = ((self.word_be() if sig.big_endian else le) >> sig.shift) & sig.mask
+                if sig.sign and raw >= sig.sign:
+                    raw -= sig.sign << 1
+                raws[sig.name] = raw
+                phys[sig.name] = raw * sig.scale + sig.offset
 
     def raw_of(self, sig: ScalarSignal) -> int:
         """The raw value of ``sig`` in this payload, carried or not (zero-padded bytes)."""

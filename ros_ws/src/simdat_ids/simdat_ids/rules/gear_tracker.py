@@ -206,9 +206,11 @@ def _spread(mask: int, step: int, full: int) -> int:
 
 
 def band_row(eng: EngineCoupling, omega_wheel: float, speed_mps: float, tol: float,
-             wheel_accel_radps2: float) -> tuple[list[float], list[float], int]:
+             wheel_accel_radps2: float, ratios: tuple[float, ...] | None = None
+             ) -> tuple[list[float], list[float], int]:
     """One event's row of ``bands`` in plain floats (the same operations, so the same
-    floats): lower and upper bounds per gear [rad/s] and feasibility as a gear bitmask."""
+    floats): lower and upper bounds per gear [rad/s] and feasibility as a gear bitmask.
+    ``ratios``: ``eng.overall_ratios``, if the caller keeps them."""
     skew = eng.sample_skew_s
     rel = eng.relative_tolerance
     idle = eng.idle_speed_radps
@@ -218,7 +220,7 @@ def band_row(eng: EngineCoupling, omega_wheel: float, speed_mps: float, tol: flo
     lo: list[float] = []
     hi: list[float] = []
     feasible = 0
-    for g, ratio in enumerate(eng.overall_ratios):
+    for g, ratio in enumerate(eng.overall_ratios if ratios is None else ratios):
         line = omega_wheel * ratio
         slack = wheel_accel_radps2 * ratio * skew if skew > 0.0 else 0.0
         lo.append(line * (1.0 - rel) - tol - slack)

@@ -70,10 +70,17 @@ class KinematicStream:
             side = [eng.engine_speed, *(s for s in (eng.gear, eng.target_gear) if s)]
             self._engine_side = frozenset(side)
             self._wheel_side = frozenset(eng.wheel_speeds)
-            self._gears = sorted(eng.gear_ratios)
+            # Gear number -> index in gear order (-1 for any other value).
+            self._gear_index = {g: k for k, g in enumerate(sorted(eng.gear_ratios))}
             self._accel_on = eng.sample_skew_s > 0.0
             self._back_ns = int(round(max(2 * eng.sample_skew_s, MIN_ACCEL_WINDOW_S) * 1e9))
             self._wheel0 = eng.wheel_speeds[0]
+            self._wheel0_si = self._si[self._wheel0]
+            self._engine_si = self._si[eng.engine_speed]
+            self._wheel_si = [(name, self._si[name]) for name in eng.wheel_speeds]
+            self._n_wheels = len(eng.wheel_speeds)
+            self._ratios = eng.overall_ratios
+            self._any_decoupled = eng.clutch is not None or eng.neutral is not None
             self._w_hist: deque[tuple[int, float]] = deque()  # wheel-0 frames (t, SI value)
             self._w_accel: tuple[int, float] | None = None  # (t, |d v / dt|) at the last one
             self._rate_on = math.isfinite(eng.max_accel_radps2)
@@ -109,33 +116,37 @@ class KinematicStream:
         eng = self._eng
         assert eng is not None
         phys = f.phys
+        t = f.t
         if self._accel_on and self._wheel0 in phys:
-            self._wheel_accel(f.t, phys[self._wheel0] * self._si[self._wheel0])
+            self._wheel_accel(t, phys[self._wheel0] * self._wheel0_si)
         engine = not self._engine_side.isdisjoint(phys)
         if not engine and self._wheel_side.isdisjoint(phys):
             return
-        t, age = f.t, eng.max_age_s
-        latest, si = self._latest, self._si
+        age = eng.max_age_s
+        latest = self._latest
         got = latest.get(eng.engine_speed)
         fresh = got is not None and (t - got[0]) * 1e-9 <= age
-        omega = (got[1] if got is not None else 0.0) * si[eng.engine_speed]
+        omega = (got[1] if got is not None else 0.0) * self._engine_si
         total = 0.0
-        for k, name in enumerate(eng.wheel_speeds):
+        first = True
+        for name, si in self._wheel_si:
             got = latest.get(name)
             if got is None:
                 fresh, v = False, 0.0
             else:
                 fresh = fresh and (t - got[0]) * 1e-9 <= age
                 v = got[1]
-            v *= si[name]
-            total = v if k == 0 else total + v
-        speed = total / len(eng.wheel_speeds)
+            v *= si
+            total = v if first else total + v
+            first = False
+        speed = total / self._n_wheels
         accel = 0.0
-        if self._w_accel is not None and (t - self._w_accel[0]) * 1e-9 <= age:
-            accel = self._w_accel[1]
+        w_accel = self._w_accel
+        if w_accel is not None and (t - w_accel[0]) * 1e-9 <= age:
+            accel = w_accel[1]
         accel = accel / eng.tyre_radius_m
-        decoupled = (self._decoupled(eng.clutch, t, age)
-                     or self._decoupled(eng.neutral, t, age))
+        decoupled = self._any_decoupled and (self._decoupled(eng.clutch, t, age)
+                                             or self._decoupled(eng.neutral, t, age))
         coupled = fresh and speed >= eng.min_speed_mps and not decoupled
         omega_wheel = speed / eng.tyre_radius_m
         ev = self._ev
@@ -145,11 +156,13 @@ class KinematicStream:
         ev.omega_eng.append(omega)
         ev.omega_wheel.append(omega_wheel)
         ev.coupled.append(coupled)
-        ev.reported.append(self._gear(eng.gear, t, age))
-        ev.target.append(self._gear(eng.target_gear, t, age))
+        ev.reported.append(self._gear(eng.gear, t, age) if eng.gear is not None else -1)
+        ev.target.append(self._gear(eng.target_gear, t, age)
+                         if eng.target_gear is not None else -1)
         if (speed, accel) != self._band_key:  # events between wheel frames share their bands
             self._band_key = (speed, accel)
-            self._band = gear_tracker.band_row(eng, omega_wheel, speed, self._tol, accel)
+            self._band = gear_tracker.band_row(eng, omega_wheel, speed, self._tol, accel,
+                                               self._ratios)
         lo, hi, feasible = self._band
         ev.fits.append(gear_tracker.fit_bits(omega, lo, hi, feasible))
         ev.lo.append(lo)
@@ -202,11 +215,10 @@ class KinematicStream:
     def _gear(self, name: str | None, t: int, age: float) -> int:
         if name is None:
             return -1
-        ok, v = self._age_ok(name, t, age)
-        if not ok:
+        got = self._latest.get(name)
+        if got is None or (t - got[0]) * 1e-9 > age:
             return -1
-        g = round(v)
-        return self._gears.index(g) if g in self._gears else -1
+        return self._gear_index.get(round(got[1]), -1)
 
     def _decoupled(self, state: DecoupledState | None, t: int, age: float) -> bool:
         if state is None:
