@@ -10,7 +10,7 @@ from itertools import pairwise
 import pytest
 
 from simdat_supervisor.can import forensic_bus
-from simdat_supervisor.can.bits import data_frame_bits
+from simdat_supervisor.can.bits import arbitration_key, data_frame_bits
 from simdat_supervisor.can.forensic_bus import BusWindow, ForensicBus
 from simdat_supervisor.errors import ConfigError, InterconnectError
 from simdat_vehicle.can.frame import CanFrame
@@ -229,3 +229,64 @@ def test_length_cache_stays_bounded_and_exact() -> None:
         start_ns = _end_ns(start_ns, delivered)
     assert window.bits == sum(data_frame_bits(f.arbitration_id, f.data, f.is_extended_id)
                               for f in frames)
+
+
+def _reference_windows(ticks: list[list[CanFrame]], tick_ns: int) -> list[list[CanFrame]]:
+    """The arbitration rules of the module docstring, by a plain scan over a list."""
+    pending: list[tuple[int, int, int, CanFrame]] = []  # (key, release, seq, frame)
+    seq, idle_ns, in_flight = 0, 0, None
+    out = []
+    for tick, frames in enumerate(ticks):
+        start_ns, end_ns = tick * tick_ns, (tick + 1) * tick_ns
+        for frame in frames:
+            pending.append((arbitration_key(frame.arbitration_id, frame.is_extended_id),
+                            frame.queued_time_ns, seq, frame))
+            seq += 1
+        delivered = []
+        if in_flight is not None and in_flight[1] <= end_ns:
+            delivered.append(in_flight[0].delivered(in_flight[1]))
+            in_flight = None
+        while in_flight is None and pending:
+            now_ns = max(idle_ns, start_ns, min(entry[1] for entry in pending))
+            if now_ns >= end_ns:
+                break
+            winner = min(entry for entry in pending if entry[1] <= now_ns)
+            pending.remove(winner)
+            frame = winner[3]
+            idle_ns = now_ns + BIT_NS * data_frame_bits(frame.arbitration_id, frame.data,
+                                                        frame.is_extended_id)
+            if idle_ns - 3 * BIT_NS > end_ns:
+                in_flight = (frame, idle_ns - 3 * BIT_NS)
+            else:
+                delivered.append(frame.delivered(idle_ns - 3 * BIT_NS))
+        out.append(delivered)
+    return out
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_arbitration_equals_plain_reference(seed: int) -> None:
+    # Random traffic: few IDs (long same-ID FIFOs), standard and extended frames with the same
+    # base ID, several senders per ID, releases out of submission order and in the past,
+    # bursts that saturate the bus and quiet windows.
+    rng = random.Random(seed)
+    base_ids = [rng.randrange(0x800) for _ in range(6)]
+    tick_ns = 1_000_000
+    ticks = []
+    for tick in range(60):
+        count = rng.choice((0, 1, 3, 10, 25))
+        frames = []
+        for _ in range(count):
+            base = rng.choice(base_ids)
+            extended = rng.random() < 0.3
+            can_id = base << 18 | rng.choice((0, 1, 0x3FFFF)) if extended else base
+            release_ns = max(0, tick * tick_ns + rng.randrange(-2 * tick_ns, tick_ns))
+            frames.append(CanFrame(can_id, rng.randbytes(rng.randrange(9)), extended,
+                                   rng.choice('abc'), tick, release_ns))
+        ticks.append(frames)
+    bus = ForensicBus()
+    got = []
+    for tick, frames in enumerate(ticks):
+        bus.submit(frames)
+        got.append(list(bus.advance((tick + 1) * tick_ns).frames))
+    assert got == _reference_windows(ticks, tick_ns)
+    assert sum(map(len, got)) + bus.pending_count == sum(map(len, ticks))

@@ -23,6 +23,8 @@ Times are integer nanoseconds; nothing depends on wall time, hashing or dict ord
 from __future__ import annotations
 
 import heapq
+from bisect import insort
+from collections import deque
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -141,8 +143,12 @@ class ForensicBus:
         self.bit_time_ns = bit_time_ns(bitrate_bps)
         # Not yet released: (queued_time_ns, seq, key, bits, frame).
         self._future: list[tuple[int, int, int, int, CanFrame]] = []
-        # Released and waiting for arbitration: (key, queued_time_ns, seq, bits, frame).
-        self._ready: list[tuple[int, int, int, int, CanFrame]] = []
+        # Released and waiting for arbitration, per arbitration field (key): a FIFO of
+        # (queued_time_ns, seq, bits, frame) in that order, and a heap of the keys whose FIFO
+        # is not empty. The winner is the lowest key's first frame: the (key, release, seq)
+        # order one heap of every frame gave, at a pop and a push on a heap of IDs, not frames.
+        self._keys: list[int] = []
+        self._queues: dict[int, deque[tuple[int, int, int, CanFrame]]] = {}
         self._seq = 0
         self._lengths: dict[int, tuple[HeaderState, dict[bytes, int]]] = {}
         # On the bus but not yet delivered: (frame, eof_ns, bits).
@@ -154,7 +160,8 @@ class ForensicBus:
     @property
     def pending_count(self) -> int:
         """Frames submitted but not yet delivered (waiting, or on the bus across a window end)."""
-        return len(self._future) + len(self._ready) + (self._in_flight is not None)
+        return (len(self._future) + sum(map(len, self._queues.values()))
+                + (self._in_flight is not None))
 
     @property
     def time_ns(self) -> int:
@@ -167,7 +174,7 @@ class ForensicBus:
         A frame released before the end of the last window cannot change the past: it takes
         part in the first arbitration of the next window.
         """
-        future, ready, push = self._future, self._ready, heapq.heappush
+        future, keys, queues, push = self._future, self._keys, self._queues, heapq.heappush
         lengths = self._lengths
         # Every arbitration still to come starts at or after the end of the last window.
         eligible_ns = self._window_start_ns
@@ -190,11 +197,44 @@ class ForensicBus:
                 if len(known[1]) < _MAX_PAYLOADS:
                     known[1][data] = bits
             if release_ns <= eligible_ns:
-                push(ready, (key, release_ns, seq, bits, frame))
+                # self._put_ready(key, entry) inlined: the hot path
+                entry = (release_ns, seq, bits, frame)
+                queue = queues.get(key)
+                if not queue:
+                    if queue is None:
+                        queue = self._new_queue(key)
+                    push(keys, key)
+                    queue.append(entry)
+                elif entry > queue[-1]:
+                    queue.append(entry)
+                else:
+                    insort(queue, entry)
             else:
                 push(future, (release_ns, seq, key, bits, frame))
             seq += 1
         self._seq = seq
+
+    def _new_queue(self, key: int) -> deque[tuple[int, int, int, CanFrame]]:
+        """An empty FIFO for ``key``; past _MAX_IDS keys the empty ones are dropped first."""
+        queues = self._queues
+        if len(queues) >= _MAX_IDS:
+            for idle in [k for k, queue in queues.items() if not queue]:
+                del queues[idle]
+        queue = queues[key] = deque()
+        return queue
+
+    def _put_ready(self, key: int, entry: tuple[int, int, int, CanFrame]) -> None:
+        """Queue a released ``entry`` (release, seq, bits, frame) for arbitration."""
+        queue = self._queues.get(key)
+        if not queue:
+            if queue is None:
+                queue = self._new_queue(key)
+            heapq.heappush(self._keys, key)
+            queue.append(entry)
+        elif entry > queue[-1]:
+            queue.append(entry)
+        else:
+            insort(queue, entry)
 
     def _known(self, can_id: int, dlc: int,
                extended: bool) -> tuple[HeaderState, dict[bytes, int]]:
@@ -217,7 +257,7 @@ class ForensicBus:
                                     f'{start_ns} ns')
         bit_ns = self.bit_time_ns
         tail_ns = INTERMISSION_BITS * bit_ns
-        future, ready = self._future, self._ready
+        future, keys, queues = self._future, self._keys, self._queues
         pop, push = heapq.heappop, heapq.heappush
         delivered: list[CanFrame] = []
         bits = 0
@@ -237,7 +277,7 @@ class ForensicBus:
         append = delivered.append
         while True:
             now_ns = idle_ns
-            if not ready:
+            if not keys:
                 if not future:
                     break
                 if future[0][0] > now_ns:
@@ -246,11 +286,26 @@ class ForensicBus:
                 break  # frames submitted later may still join this arbitration
             while future and future[0][0] <= now_ns:
                 release_ns, seq, key, frame_bits, frame = pop(future)
-                push(ready, (key, release_ns, seq, frame_bits, frame))
-            entry = pop(ready)
-            frame_bits, frame = entry[3], entry[4]
+                # self._put_ready(key, entry) inlined: once per frame released in a window
+                entry = (release_ns, seq, frame_bits, frame)
+                queue = queues.get(key)
+                if not queue:
+                    if queue is None:
+                        queue = self._new_queue(key)
+                    push(keys, key)
+                    queue.append(entry)
+                elif entry > queue[-1]:
+                    queue.append(entry)
+                else:
+                    insort(queue, entry)
+            key = keys[0]
+            queue = queues[key]
+            entry = queue.popleft()
+            if not queue:
+                pop(keys)
+            frame_bits, frame = entry[2], entry[3]
             if faults is not None:
-                verdict = self._fault(entry, now_ns, idle_ns, end_ns)
+                verdict = self._fault(key, entry, now_ns, idle_ns, end_ns)
                 if verdict is not None:
                     idle_ns, extra_busy, copy = verdict
                     busy_ns += extra_busy
@@ -299,8 +354,8 @@ class ForensicBus:
             self.faults.recessive_runs((to_ns - start) // (RECESSIVE_RUN_BITS * self.bit_time_ns))
             self._idle_counted_ns = to_ns
 
-    def _fault(self, entry: tuple[int, int, int, int, CanFrame], now_ns: int, idle_ns: int,
-               end_ns: int) -> tuple[int, int, tuple[CanFrame, int] | None] | None:
+    def _fault(self, key: int, entry: tuple[int, int, int, CanFrame], now_ns: int,
+               idle_ns: int, end_ns: int) -> tuple[int, int, tuple[CanFrame, int] | None] | None:
         """Fault confinement of the arbitration winner ``entry`` starting at ``now_ns``.
 
         None: transmit it normally. Otherwise (new idle time, busy ns inside the window, the
@@ -308,7 +363,7 @@ class ForensicBus:
         """
         faults = self.faults
         assert faults is not None
-        key, release_ns, seq, frame_bits, frame = entry
+        _, seq, frame_bits, frame = entry
         bit_ns = self.bit_time_ns
         self._count_idle(idle_ns, now_ns)
         node = faults.node(frame.sender)
@@ -333,7 +388,7 @@ class ForensicBus:
             faults.on_success('attacker')
             self._errors.append(ErrorEvent(now_ns + frame_bits * bit_ns, frame.sender,
                                            frame.arbitration_id, True))
-            self._requeue(entry, node.bus_off)
+            self._requeue(key, entry, node.bus_off)
             return now_ns, 0, (copy, data_frame_bits(copy.arbitration_id, copy.data,
                                                      copy.is_extended_id))
         if forced:
@@ -345,15 +400,15 @@ class ForensicBus:
                                        forced))
         faults.recessive_runs(1)  # error delimiter + intermission
         self._idle_counted_ns = max(self._idle_counted_ns, new_idle)
-        self._requeue(entry, node.bus_off)
+        self._requeue(key, entry, node.bus_off)
         if node.state == ERROR_PASSIVE:
             node.suspend_until_ns = new_idle + SUSPEND_TRANSMISSION_BITS * bit_ns
         return new_idle, min(new_idle, end_ns) - now_ns, None
 
-    def _requeue(self, entry: tuple[int, int, int, int, CanFrame], bus_off: bool) -> None:
+    def _requeue(self, key: int, entry: tuple[int, int, int, CanFrame], bus_off: bool) -> None:
         """Automatic retransmission, unless the sender just went bus-off."""
         if bus_off:
             assert self.faults is not None
-            self.faults.node(entry[4].sender).dropped += 1
+            self.faults.node(entry[3].sender).dropped += 1
         else:
-            heapq.heappush(self._ready, entry)
+            self._put_ready(key, entry)
