@@ -12,7 +12,12 @@ from typing import Any, Mapping
 import cantools
 from cantools.database.can import Database, Message
 
-from simdat_vehicle.can.compiled_encoder import CompiledEncoder, compile_encoder
+from simdat_vehicle.can.compiled_codec import (
+    CompiledDecoder,
+    CompiledEncoder,
+    compile_decoder,
+    compile_encoder,
+)
 from simdat_vehicle.can.e2e import e2e_crc
 from simdat_vehicle.can.secoc import SecOcLayout, SecOcResult, SecOcSender, SecOcVerifier
 from simdat_vehicle.errors import NetworkError
@@ -181,6 +186,8 @@ class VehicleNetwork:
         # bounds and its compiled encoder (None: cantools encodes it), made on first use.
         self._bounds: dict[str, tuple[Message, tuple[tuple[str, float, float], ...],
                                       CompiledEncoder | None]] = {}
+        # Per CAN id: the message length and its compiled decoder (None: cantools decodes it).
+        self._decoders: dict[int, tuple[int, CompiledDecoder | None]] = {}
         self.transmitters = tuple(sorted({s for m in database.messages for s in m.senders}))
         """The ECUs that send on this bus: the DBC's transmitters, or the preset's senders."""
 
@@ -319,9 +326,16 @@ class VehicleNetwork:
 
     def decode(self, frame_id: int, data: bytes) -> dict[str, float]:
         """Physical signal values of a frame (NetworkError naming the id if it cannot decode)."""
-        message = self._by_id.get(frame_id)
-        if message is None:
-            raise NetworkError(f'{self.source}: unknown CAN id 0x{frame_id:X}')
+        compiled = self._decoders.get(frame_id)
+        if compiled is None:
+            message = self._by_id.get(frame_id)
+            if message is None:
+                raise NetworkError(f'{self.source}: unknown CAN id 0x{frame_id:X}')
+            compiled = self._decoders[frame_id] = (message.length, compile_decoder(message))
+        length, decoder = compiled
+        if decoder is not None and len(data) == length:
+            return decoder(data)
+        message = self._by_id[frame_id]
         try:
             decoded = message.decode(data, decode_choices=False, scaling=True)
         except Exception as err:  # cantools raises several unrelated types on short data

@@ -1,10 +1,12 @@
-"""The compiled DBC encoder gives cantools' bytes: every message of the shipped DBCs and of
-opendbc's Toyota DBCs, random values inside, on and outside each signal's range."""
+"""The compiled DBC encoder and decoder give cantools' bytes and values: every message of the
+shipped DBCs and of opendbc's Toyota DBCs, random values inside, on and outside each signal's
+range, random payloads."""
 
 from __future__ import annotations
 
 import functools
 import math
+import struct
 from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
@@ -14,7 +16,7 @@ import numpy as np
 import pytest
 from cantools.database.can import Database, Message
 
-from simdat_vehicle.can.compiled_encoder import compile_encoder
+from simdat_vehicle.can.compiled_codec import compile_decoder, compile_encoder
 from simdat_vehicle.can.database import CHECKSUM_TOYOTA, VehicleNetwork, toyota_checksum
 from simdat_vehicle.can.e2e import e2e_crc
 from simdat_vehicle.vehicle_params import PRESETS, load_preset
@@ -205,3 +207,46 @@ def test_preset_network_encode_equals_cantools(preset: str) -> None:
             counter = int(rng.integers(0, 15))
             assert _outcome(network.encode, name, signals, counter) == \
                 _outcome(_reference_encode, network, name, signals, counter), name
+
+
+def _exact(decoded: dict[str, float] | str) -> object:
+    """Keys in order and each float's bits (so -0.0 and 0.0 differ)."""
+    if isinstance(decoded, str):
+        return decoded
+    return [(name, struct.pack('<d', value), type(value)) for name, value in decoded.items()]
+
+
+def _reference_decode(message: Message, data: bytes) -> dict[str, float]:
+    """VehicleNetwork.decode as it was before the compiled decoder."""
+    decoded = message.decode(data, decode_choices=False, scaling=True)
+    return {k: float(v) for k, v in decoded.items()}  # type: ignore[union-attr,arg-type]
+
+
+@pytest.mark.parametrize(('label', 'database'), DATABASES, ids=[d[0] for d in DATABASES])
+def test_network_decode_equals_cantools(label: str, database: Database) -> None:
+    """VehicleNetwork.decode (compiled where it can) == cantools' values as floats, key order
+    and float bits included, on random payloads, all-ones and all-zeros; other lengths go to
+    cantools (an error, or its trimmed decode)."""
+    network = VehicleNetwork(database, label)
+    rng = np.random.Generator(np.random.PCG64(3 + sum(label.encode())))
+    compiled = 0
+    for message in database.messages:
+        compiled += compile_decoder(message) is not None
+        n = message.length
+        payloads = [bytes(n), b'\xff' * n, bytes(n + 1), bytes(max(0, n - 1))]
+        payloads += [rng.bytes(n) for _ in range(EXAMPLES)]
+        for data in payloads:
+            fast = _outcome(network.decode, message.frame_id, data)
+            slow = _outcome(_reference_decode, message, data)
+            if isinstance(slow, str):
+                assert fast == 'NetworkError', (label, message.name, data.hex())
+            else:
+                assert _exact(fast) == _exact(slow), (label, message.name, data.hex())
+    covered = [m for m in database.messages if not m.is_multiplexed()]
+    assert compiled >= len(covered) // 2, (label, compiled, len(database.messages))
+
+
+def test_shipped_messages_have_compiled_decoders() -> None:
+    """Every message of the simdat DBC decodes without cantools."""
+    _, database = DATABASES[0]
+    assert [m.name for m in database.messages if compile_decoder(m) is None] == []

@@ -1,4 +1,5 @@
-"""A compiled encoder per DBC message: the ECUs' transmit path without cantools' per-frame work.
+"""A compiled encoder and decoder per DBC message: the ECUs' transmit and receive paths
+without cantools' per-frame work.
 
 ``VehicleNetwork.encode`` saturates each physical value to its DBC range and lets cantools
 encode the message (``Message.encode(scaling=True, strict=False)``): per frame that builds a
@@ -6,7 +7,7 @@ dict of raw values, packs it twice through bitstruct (one format for the big-end
 one for the little-endian ones) and joins the two. Here each message is compiled once into one
 Python function that does the same arithmetic on the same Python numbers and places each raw
 value with a shift into one integer, so the bytes are cantools' bytes
-(``simdat_vehicle/test/test_compiled_encoder.py`` checks it on every message of the shipped
+(``simdat_vehicle/test/test_compiled_codec.py`` checks it on every message of the shipped
 DBCs and of opendbc's Toyota DBCs, with values inside and outside the ranges):
 
 - saturation: ``min(max(value, minimum), maximum)`` written as the two comparisons it makes;
@@ -24,6 +25,12 @@ compiled function raise ``OverflowError``; the caller then calls cantools, which
 own error (or encodes), so behaviour outside the fast path stays cantools'. Messages the
 compiler does not cover (multiplexed, container, float-typed or out-of-frame signals, an
 unknown conversion) get no compiled encoder and keep the cantools path.
+
+The decoder is the inverse for ``VehicleNetwork.decode`` (``Message.decode(decode_choices=
+False, scaling=True)``, each value as a Python float, in ``message.signals`` order): each raw
+value shifted and masked out of the frame read as one integer per byte order, sign-extended,
+then ``raw * scale + offset`` as cantools' conversion computes it. It takes frames of exactly
+the message's length; others (truncated, excess bytes) go to cantools.
 """
 
 from __future__ import annotations
@@ -41,6 +48,8 @@ from cantools.database.conversion import (
 
 CompiledEncoder = Callable[[Mapping[str, float], int], bytes]
 """(physical values by signal name, alive counter) -> payload bytes."""
+CompiledDecoder = Callable[[bytes], dict[str, float]]
+"""payload bytes of the message's length -> physical values by signal name."""
 
 
 def _network_msb(start: int) -> int:
@@ -186,3 +195,67 @@ def compile_encoder(message: Message, bounds: tuple[tuple[str, float, float], ..
     exec(compile(source, f'<dbc encoder {message.name}>', 'exec'), namespace)  # noqa: S102
     encoder: CompiledEncoder = namespace['encode']  # type: ignore[assignment]
     return encoder
+
+
+def _scaled_expression(conversion: object, raw: str) -> str | None:
+    """The expression cantools' ``raw_to_scaled(raw, decode_choices=False)`` evaluates."""
+    if isinstance(conversion, NamedSignalConversion):
+        conversion = conversion._conversion
+    if getattr(conversion, 'is_float', True):
+        return None
+    if type(conversion) is IdentityConversion:
+        return raw
+    if type(conversion) in (LinearIntegerConversion, LinearConversion):
+        scale, offset = conversion.scale, conversion.offset  # type: ignore[attr-defined]
+        if not all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                   and math.isfinite(c) for c in (scale, offset)):
+            return None
+        return f'{raw} * {scale!r} + {offset!r}'
+    return None
+
+
+def compile_decoder(message: Message) -> CompiledDecoder | None:
+    """The compiled decoder of ``message`` with ``VehicleNetwork.decode``'s semantics for a
+    frame of exactly ``message.length`` bytes; None when the message is not covered."""
+    if message.is_container or message.is_multiplexed() or not _packs_apart(message):
+        return None
+    length = message.length
+    frame_bits = 8 * length
+    body: list[str] = []
+    names: list[str] = []
+    any_le = any_be = False
+    for index, signal in enumerate(message.signals):
+        width = signal.length
+        if width <= 0 or width > 64:
+            return None
+        if signal.byte_order == 'little_endian':
+            shift, source = signal.start, 'le'
+            if shift < 0 or shift + width > frame_bits:
+                return None
+            any_le = True
+        else:
+            msb = _network_msb(signal.start)
+            shift, source = frame_bits - msb - width, 'be'
+            if msb < 0 or shift < 0:
+                return None
+            any_be = True
+        scaled = _scaled_expression(signal.conversion, 'r')
+        if scaled is None:
+            return None
+        body.append(f'r = ({source} >> {shift}) & {(1 << width) - 1}' if shift
+                    else f'r = {source} & {(1 << width) - 1}')
+        if signal.is_signed:
+            body += [f'if r & {1 << (width - 1)}:', f'    r -= {1 << width}']
+        body.append(f'v{index} = float({scaled})')
+        names.append(f'{signal.name!r}: v{index}')
+    head = []
+    if any_le:
+        head.append("le = int.from_bytes(data, 'little')")
+    if any_be:
+        head.append("be = int.from_bytes(data, 'big')")
+    body = head + body + ['return {' + ', '.join(names) + '}']
+    source = 'def decode(data):\n' + ''.join(f'    {line}\n' for line in body)
+    namespace: dict[str, object] = {}
+    exec(compile(source, f'<dbc decoder {message.name}>', 'exec'), namespace)  # noqa: S102
+    decoder: CompiledDecoder = namespace['decode']  # type: ignore[assignment]
+    return decoder
