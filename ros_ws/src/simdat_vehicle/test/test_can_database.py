@@ -69,3 +69,15 @@ def test_release_times(network: VehicleNetwork) -> None:
     assert release_times_ns(status, 0, TICK_NS) == (9 * NS_PER_MS,)
     assert [len(release_times_ns(status, k, TICK_NS)) for k in range(10)] == \
         [1, 0, 0, 0, 0, 1, 0, 0, 0, 0]
+
+
+def test_e2e_crc_continues_from_the_data_id_state() -> None:
+    """e2e_crc (the data ID's CRC register cached) == one CRC pass over id bytes + payload."""
+    import random
+
+    rng = random.Random(14)
+    for _ in range(2000):
+        data_id = rng.randrange(0, 1 << 16)
+        payload = bytes(rng.randrange(256) for _ in range(rng.randrange(0, 8)))
+        whole = bytes((data_id & 0xFF, data_id >> 8)) + payload
+        assert e2e_crc(data_id, payload) == crc8_sae_j1850(whole) ^ 0xFF

@@ -7,6 +7,8 @@ plus a 4-bit alive counter that runs 0..14 (15 is invalid in profile 1).
 
 from __future__ import annotations
 
+import functools
+
 COUNTER_MODULO = 15
 
 
@@ -31,9 +33,19 @@ def crc8_sae_j1850(data: bytes, start: int = 0xFF) -> int:
     return crc
 
 
+@functools.lru_cache(maxsize=256)
+def _data_id_state(data_id: int) -> int:
+    """The CRC register after the data ID's two bytes (the CRC runs byte by byte, so the rest
+    of the frame continues from it: one table pass over the payload per frame)."""
+    return crc8_sae_j1850(bytes((data_id & 0xFF, (data_id >> 8) & 0xFF)))
+
+
 def e2e_crc(data_id: int, payload: bytes) -> int:
     """Profile-1 style CRC over the 16-bit data ID and the protected payload bytes."""
-    return crc8_sae_j1850(bytes((data_id & 0xFF, (data_id >> 8) & 0xFF)) + payload) ^ 0xFF
+    crc = _data_id_state(data_id)
+    for byte in payload:
+        crc = _TABLE[crc ^ byte]
+    return crc ^ 0xFF
 
 
 def next_counter(counter: int) -> int:
