@@ -7,6 +7,7 @@ import hashlib
 import json
 import sys
 from array import array
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -75,13 +76,22 @@ def _scenario_name(doc: dict[str, Any]) -> str:
     return str(name or doc.get('scenario_file', ''))
 
 
-def read_run(path: str | Path) -> SimRun:
-    """A run folder read back (RunFileError naming the file if it is not one)."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+@dataclass(frozen=True)
+class RunHeader:
+    """A run folder's manifest figures and its recordings."""
 
-    from simdat_vehicle.protocol.cdr_codec import shared_catalog
+    path: Path
+    seed: int
+    tick_period_ns: int
+    ticks: int
+    clients: tuple[str, ...]
+    scenario_name: str
+    mcaps: tuple[Path, ...]
 
+
+def read_header(path: str | Path) -> RunHeader:
+    """The manifest's figures and the rosbag2 recordings of a run folder (RunFileError naming
+    the file if it is not one)."""
     path = Path(path)
     doc = _manifest(path)
     try:
@@ -91,10 +101,40 @@ def read_run(path: str | Path) -> SimRun:
         clients = tuple(str(c) for c in doc.get('clients', ()))
     except (KeyError, TypeError, ValueError) as err:
         raise RunFileError(f'{path / "manifest.json"}: missing or invalid key: {err}') from err
-    mcaps = sorted((path / 'rosbag2').glob('*.mcap'))
+    mcaps = tuple(sorted((path / 'rosbag2').glob('*.mcap')))
     if not mcaps:
         raise RunFileError(f'{path}: no rosbag2/*.mcap recording')
+    return RunHeader(path, seed, period, ticks, clients, _scenario_name(doc), mcaps)
+
+
+def messages(mcaps: tuple[Path, ...], topics: tuple[str, ...]) -> Iterator[tuple[str, Any]]:
+    """(topic, deserialised message) of the given topics, recording after recording, streamed
+    (a 30-min bag is ~200 MB); RunFileError naming the file if one cannot be read."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    from simdat_vehicle.protocol.cdr_codec import shared_catalog
+
     catalog = shared_catalog()
+    for mcap_path in mcaps:
+        try:
+            stream = mcap_path.open('rb')
+        except OSError as err:
+            raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
+        try:
+            reader = make_reader(stream)
+            for schema, channel, message in reader.iter_messages(topics=list(topics)):
+                assert schema is not None  # rosbag2 MCAP: every channel has a schema
+                yield channel.topic, catalog.deserialize(message.data, schema.name)
+        except (McapError, KeyError, ValueError, EOFError) as err:
+            raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
+        finally:
+            stream.close()
+
+
+def read_run(path: str | Path) -> SimRun:
+    """A run folder read back (RunFileError naming the file if it is not one)."""
+    header = read_header(path)
     # Typed columns, not lists of Python objects: a 30-min run has ~900 000 frames.
     times = array('q')
     ids = array('I')
@@ -106,7 +146,7 @@ def read_run(path: str | Path) -> SimRun:
     ids_states: list[tuple[int, int, tuple[IdsAlert, ...]]] = []
     attack_states: list[AttackState] = []
     digest = hashlib.sha256()
-    for mcap_path in mcaps:
+    for mcap_path in header.mcaps:
         # Streamed, never read whole: a 30-min bag is ~200 MB (the RSS jump at a long run's
         # end, issue 14); the digest is taken over the same bytes in 1 MiB blocks.
         try:
@@ -115,47 +155,39 @@ def read_run(path: str | Path) -> SimRun:
                     digest.update(block)
         except OSError as err:
             raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
-        try:
-            stream = mcap_path.open('rb')
-        except OSError as err:
-            raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
-        try:
-            reader = make_reader(stream)
-            for schema, channel, message in reader.iter_messages(topics=list(_TOPICS)):
-                assert schema is not None  # rosbag2 MCAP: every channel has a schema
-                msg = catalog.deserialize(message.data, schema.name)
-                if channel.topic == FRAMES_TOPIC:
-                    times.append(int(msg.bus_time_ns))
-                    ids.append(int(msg.arbitration_id))
-                    ext.append(bool(msg.is_extended_id))
-                    data = np.asarray(msg.data, np.uint8).tobytes()
-                    if len(data) > 8:
-                        raise ValueError(f'a CAN frame with {len(data)} data bytes (> 8)')
-                    dlcs.append(len(data))
-                    payloads += data.ljust(8, b'\0')
-                    senders.append(sys.intern(str(msg.sender)))  # a handful of ECUs
-                    frame_ticks.append(int(msg.tick))
-                elif channel.topic == IDS_TOPIC:
-                    alerts = tuple(
-                        IdsAlert(int(a.tick), int(a.bus_time_ns), int(a.rule),
-                                 int(a.arbitration_id), float(a.residual), float(a.threshold),
-                                 int(a.severity), str(a.detail))
-                        for a in msg.alerts)
-                    ids_states.append((int(msg.tick), int(msg.frames_checked), alerts))
-                else:
-                    attack_states.append(AttackState(int(msg.tick), int(msg.attack),
-                                                     bool(msg.active), int(msg.frames_injected),
-                                                     str(msg.suspended_ecu)))
-        except (McapError, KeyError, ValueError, EOFError) as err:
-            raise RunFileError(f'{mcap_path}: cannot read the recording: {err}') from err
-        finally:
-            stream.close()
+    try:
+        for topic, msg in messages(header.mcaps, _TOPICS):
+            if topic == FRAMES_TOPIC:
+                times.append(int(msg.bus_time_ns))
+                ids.append(int(msg.arbitration_id))
+                ext.append(bool(msg.is_extended_id))
+                data = np.asarray(msg.data, np.uint8).tobytes()
+                if len(data) > 8:
+                    raise ValueError(f'a CAN frame with {len(data)} data bytes (> 8)')
+                dlcs.append(len(data))
+                payloads += data.ljust(8, b'\0')
+                senders.append(sys.intern(str(msg.sender)))  # a handful of ECUs
+                frame_ticks.append(int(msg.tick))
+            elif topic == IDS_TOPIC:
+                alerts = tuple(
+                    IdsAlert(int(a.tick), int(a.bus_time_ns), int(a.rule),
+                             int(a.arbitration_id), float(a.residual), float(a.threshold),
+                             int(a.severity), str(a.detail))
+                    for a in msg.alerts)
+                ids_states.append((int(msg.tick), int(msg.frames_checked), alerts))
+            else:
+                attack_states.append(AttackState(int(msg.tick), int(msg.attack),
+                                                 bool(msg.active), int(msg.frames_injected),
+                                                 str(msg.suspended_ecu)))
+    except ValueError as err:
+        raise RunFileError(f'{header.mcaps[-1]}: cannot read the recording: {err}') from err
     # The columns as they are (views of the typed buffers, no copies: issue 14's end-of-run
     # peak); FrameBatch's own layout: int64 times, uint32 ids, uint8 DLCs, n x 8 payloads.
     frames = FrameBatch(
         np.frombuffer(times, np.int64), np.frombuffer(ids, np.uint32),
         np.frombuffer(dlcs, np.uint8), np.frombuffer(payloads, np.uint8).reshape(-1, 8),
         np.frombuffer(ext, np.uint8).view(bool))
-    return SimRun(path, seed, period, ticks, _scenario_name(doc), clients, frames,
+    return SimRun(header.path, header.seed, header.tick_period_ns, header.ticks,
+                  header.scenario_name, header.clients, frames,
                   np.array(senders, dtype=object), np.frombuffer(frame_ticks, np.int64),
                   tuple(ids_states), tuple(attack_states), digest.hexdigest())
