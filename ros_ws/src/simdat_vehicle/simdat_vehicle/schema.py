@@ -17,6 +17,7 @@ packages, so every package can build on it.
 
 from __future__ import annotations
 
+import copy
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -128,6 +129,10 @@ _ConfigLoader.add_implicit_resolver(
     list('-+0123456789.'))
 
 _CONTROL = {c for c in range(32) if chr(c) not in '\t\n\r'} | {0x7F}
+_CONTROL_CHAR = re.compile('[' + ''.join(re.escape(chr(c)) for c in sorted(_CONTROL)) + ']')
+_PARSED: dict[str, Any] = {}
+"""Parsed documents by their text (parse_yaml is a pure function of it), at most _PARSED_MAX."""
+_PARSED_MAX = 64
 
 
 def _fail(error: ErrorType, source: str, key: str, reason: str) -> Exception:
@@ -148,11 +153,12 @@ def decode_config_bytes(data: bytes, source: str, *, error: ErrorType = ConfigFi
     except UnicodeDecodeError as err:
         raise _fail(error, source, '<file>', f'not UTF-8 text (byte 0x{data[err.start]:02x} at '
                     f'offset {err.start})') from err
-    for offset, char in enumerate(text):
-        if ord(char) in _CONTROL:
-            line = text.count('\n', 0, offset) + 1
-            raise _fail(error, source, '<file>', f'binary data (control character '
-                        f'0x{ord(char):02x} on line {line}), expected UTF-8 YAML text')
+    found = _CONTROL_CHAR.search(text)   # the first control character, as a scan finds it
+    if found is not None:
+        offset, char = found.start(), found.group()
+        line = text.count('\n', 0, offset) + 1
+        raise _fail(error, source, '<file>', f'binary data (control character '
+                    f'0x{ord(char):02x} on line {line}), expected UTF-8 YAML text')
     return text
 
 
@@ -195,9 +201,19 @@ def parse_yaml(text: str, source: str = '<memory>', *, error: ErrorType = Config
 
 def load_yaml(path: Path | str, *, max_bytes: int = MAX_CONFIG_BYTES,
               error: ErrorType = ConfigFileError) -> Any:
-    """A configuration file read and parsed safely; None for an empty file."""
-    return parse_yaml(read_config_text(path, max_bytes=max_bytes, error=error), str(path),
-                      error=error)
+    """A configuration file read and parsed safely; None for an empty file.
+
+    The file is read every time (an edit is seen at once), but a text parsed before in this
+    process is not parsed again: a run loads its preset and profile several times (each ECU
+    core, the checks, the digest), ~10 ms of PyYAML each. The caller gets its own deep copy.
+    """
+    text = read_config_text(path, max_bytes=max_bytes, error=error)
+    if text not in _PARSED:
+        doc = parse_yaml(text, str(path), error=error)   # errors are raised, never cached
+        if len(_PARSED) >= _PARSED_MAX:
+            _PARSED.pop(next(iter(_PARSED)))
+        _PARSED[text] = doc
+    return copy.deepcopy(_PARSED[text])
 
 
 def load_mapping(path: Path | str, *, max_bytes: int = MAX_CONFIG_BYTES,

@@ -175,3 +175,27 @@ def test_exponent_floats_are_numbers_as_in_yaml_1_2() -> None:
     assert doc == {'a': 1e6, 'b': 1.5e7, 'c': -2e-3, 'd': 10, 'e': 16, 'f': 1.0, 'g': '1e6',
                    'h': '1e'}
     assert isinstance(doc['a'], float) and isinstance(doc['d'], int)
+
+
+def test_loaded_documents_are_parsed_once_and_never_shared(tmp_path: Path) -> None:
+    """load_yaml parses a text once per process; every caller gets its own copy, and an
+    edited file is read and parsed anew."""
+    path = tmp_path / 'c.yaml'
+    path.write_text('a: {b: [1, 2]}\n')
+    first = load_yaml(path)
+    first['a']['b'].append(3)
+    second = load_yaml(path)
+    assert second == {'a': {'b': [1, 2]}} and second is not first
+    path.write_text('a: {b: [4]}\n')
+    assert load_yaml(path) == {'a': {'b': [4]}}
+    path.write_text('a: [\n')
+    with pytest.raises(ConfigFileError, match='c.yaml: <yaml>'):
+        load_yaml(path)
+
+
+@pytest.mark.parametrize('char', [c for c in range(32) if chr(c) not in '\t\n\r\x00'] + [0x7F])
+def test_every_control_character_is_refused_at_its_line(tmp_path: Path, char: int) -> None:
+    path = tmp_path / 'c.yaml'
+    path.write_bytes(b'a: 1\n\tb: 2\r\n' + bytes([char]) + b'\x01\n')
+    with pytest.raises(ConfigFileError, match=f'control character 0x{char:02x} on line 3'):
+        load_yaml(path)
