@@ -11,7 +11,7 @@ from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.detection.training import Segment
 from simdat_ids.errors import InputError
-from simdat_ids.evaluation.crossval import leave_one_out, summary
+from simdat_ids.evaluation.crossval import leave_one_out, summary, with_injections
 
 PROFILE = load_profile(Path(__file__).resolve().parents[1] / 'simdat_ids' / 'config'
                        / 'road_profile.yaml')
@@ -58,3 +58,23 @@ def test_every_alert_on_a_held_out_benign_segment_is_a_false_positive() -> None:
 def test_one_capture_is_refused() -> None:
     with pytest.raises(InputError, match='at least 2 captures'):
         leave_one_out([capture(1)], PROFILE)
+
+
+def test_replays_inserted_into_a_held_out_segment_are_counted_when_flagged() -> None:
+    rng = np.random.Generator(np.random.PCG64(5))
+    seg = capture(4)
+    both, mask = with_injections(seg.frames, 30, rng)
+    assert int(mask.sum()) == 30 and len(both) == len(seg.frames) + 30
+    assert np.all(np.diff(both.time_ns) >= 0)
+    # Each insertion repeats an existing frame of its id (same id, payload).
+    assert set(both.arbitration_id[mask].tolist()) <= {0x100, 0x110, 0x120}
+    splits = leave_one_out([capture(1), capture(2), capture(3)], PROFILE, inject=40, seed=7)
+    again = leave_one_out([capture(1), capture(2), capture(3)], PROFILE, inject=40, seed=7)
+    assert [(s.injected, s.injected_flagged) for s in splits] == [
+        (s.injected, s.injected_flagged) for s in again]
+    # Three strictly periodic ECUs: a replay lands in an occupied slot or off the grid.
+    assert all(s.injected == 40 and s.injected_flagged >= 36 for s in splits)
+    assert all(s.false_positives['overall'] == 0 for s in splits)  # counted without them
+    total = summary(splits)
+    assert total['injected'] == 120 and total['injection_tpr'] == pytest.approx(
+        sum(s.injected_flagged for s in splits) / 120)

@@ -6,7 +6,9 @@ other captures and run over the left-out capture's benign start; every alert the
 positive (evaluation/crossval.py). Prints per split the benign frames, minutes, false
 positives and false alert events per rule, each false event, and all splits together.
 ``--fit KEY=VALUE`` overrides a key of the profile's ``fit:`` section, so a candidate setting
-is compared on training data only. Run: ``simdat ids crossval ../shared/data/road``.
+is compared on training data only; ``--inject N`` also inserts N replayed frames into each
+left-out start and prints the share flagged (the detection side: false alarms alone favour
+any wider threshold). Run: ``simdat ids crossval ../shared/data/road``.
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument('--profile', default=str(CONFIG / 'road_profile.yaml'))
     parser.add_argument('--fit', action='append', default=[], metavar='KEY=VALUE',
                         help='override a fit: key of the profile (YAML value), repeatable')
+    parser.add_argument('--inject', type=int, default=0, metavar='N',
+                        help='replayed frames inserted per left-out start (injection TPR)')
+    parser.add_argument('--seed', type=int, default=0, help='seed of the insertions')
     parser.add_argument('--json', action='store_true', help='one JSON document')
     add_debug_alias(parser)
     parser.set_defaults(handler=run)
@@ -80,7 +85,9 @@ def run(args: argparse.Namespace) -> int:
     profile = with_fit(load_profile(args.profile), args.fit)
     segments = [benign_start(p, labels if args.train_until is None else None,
                              args.train_until) for p in inputs]
-    splits = leave_one_out(segments, profile)
+    if args.inject < 0:
+        raise InputError(f'--inject: must be >= 0, got {args.inject}')
+    splits = leave_one_out(segments, profile, args.inject, args.seed)
     total = summary(splits)
     if args.json:
         print(json.dumps({'profile': args.profile, 'fit': profile.fit.__dict__,
@@ -98,6 +105,11 @@ def run(args: argparse.Namespace) -> int:
     print(f'all splits: {total["frames"]} frames, {total["minutes"]:.3f} min, FP '
           f'{total["false_positives"]} (FPR {total["fpr"]:.5f}), false events '
           f'{total["false_events"]} ({total["false_events_per_10_min"]:.1f} per 10 min)')
+    if args.inject:
+        per = ', '.join(f'{Path(s.held_out).stem} {s.injected_flagged}/{s.injected}'
+                        for s in splits)
+        print(f'injected replays flagged: {total["injected_flagged"]}/{total["injected"]} '
+              f'(TPR {total["injection_tpr"]:.4f}; {per})')
     for s in splits:
         for e in s.events:
             print(f'  {Path(s.held_out).stem} {e.start_s:8.3f} s +{e.duration_s:.3f} s '

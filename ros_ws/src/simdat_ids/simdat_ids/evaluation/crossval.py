@@ -6,6 +6,14 @@ left-out capture's benign segment. Every frame there is benign and none of it is
 (it is the training part of its capture), so every alert is a false positive and every alert
 event a false event. This is the honest proxy for captures of other days the shipped model
 has not seen, and the only place a profile switch may be selected on (issue 12).
+
+False alarms alone would favour any wider threshold, so ``inject`` adds the other side: that
+many frames are inserted into a copy of the left-out segment, each a copy of the previous
+frame of an id the segment sends at least ``MIN_INJECT_FRAMES`` times (same id, DLC and
+payload: a replayed value that only its timing gives away), at a uniformly random time; the
+share of them any rule flags is the split's injection TPR. The insertions come from a
+``numpy.random.Generator`` seeded by ``seed`` and the split's number, so the figures are
+reproducible; false positives and events are always counted on the unaltered segment.
 """
 
 from __future__ import annotations
@@ -19,9 +27,12 @@ import numpy as np
 from simdat_ids.detection.alerts import RULE_NAMES, AlertColumns
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.events import alert_events
+from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.profile import Profile
 from simdat_ids.detection.training import Segment, calibrate_segments
 from simdat_ids.errors import InputError
+
+MIN_INJECT_FRAMES = 20  # an id injected into is one the segment sends this often (periodic)
 
 
 @dataclass(frozen=True)
@@ -49,13 +60,16 @@ class Split:
     false_positives: dict[str, int]
     false_events: dict[str, int]
     events: tuple[FalseEvent, ...]
+    injected: int = 0
+    injected_flagged: int = 0
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict."""
         return {'held_out': self.held_out, 'trained_on': list(self.trained_on),
                 'frames': self.frames, 'minutes': self.minutes,
                 'false_positives': self.false_positives, 'false_events': self.false_events,
-                'events': [e.__dict__ for e in self.events]}
+                'events': [e.__dict__ for e in self.events], 'injected': self.injected,
+                'injected_flagged': self.injected_flagged}
 
 
 def _events(col: AlertColumns, seg: Segment, gap_s: float) -> list[FalseEvent]:
@@ -75,8 +89,35 @@ def _events(col: AlertColumns, seg: Segment, gap_s: float) -> list[FalseEvent]:
     return out
 
 
-def leave_one_out(segments: Sequence[Segment], profile: Profile) -> list[Split]:
-    """One split per segment: trained on the others, run over it (module doc)."""
+def with_injections(batch: FrameBatch, count: int, rng: np.random.Generator
+                    ) -> tuple[FrameBatch, np.ndarray]:
+    """``batch`` with ``count`` replayed frames inserted (module doc) and the mask of them."""
+    ids, n = np.unique(batch.key, return_counts=True)
+    ids = ids[n >= MIN_INJECT_FRAMES]
+    if count <= 0 or ids.shape[0] == 0 or len(batch) < 2:
+        return batch, np.zeros(len(batch), bool)
+    t0, t1 = int(batch.time_ns[0]), int(batch.time_ns[-1])
+    times = np.sort(rng.integers(t0, t1, count, endpoint=True))
+    keys = ids[rng.integers(0, ids.shape[0], count)]
+    src = np.empty(count, np.int64)
+    for i, (key, t) in enumerate(zip(keys.tolist(), times.tolist(), strict=True)):
+        rows = batch.rows_of_key(key)
+        j = int(np.searchsorted(batch.time_ns[rows], t, side='right')) - 1
+        src[i] = rows[max(j, 0)]
+    extra = batch.take(src)
+    extra = FrameBatch(times.astype(batch.time_ns.dtype), extra.arbitration_id, extra.dlc,
+                       extra.data, extra.is_extended)
+    both = FrameBatch.concat([batch, extra])
+    order = np.argsort(both.time_ns, kind='stable')
+    mask = np.zeros(len(both), bool)
+    mask[len(batch):] = True
+    return both.take(order), mask[order]
+
+
+def leave_one_out(segments: Sequence[Segment], profile: Profile, inject: int = 0,
+                  seed: int = 0) -> list[Split]:
+    """One split per segment: trained on the others, run over it (module doc); ``inject``
+    replayed frames per split measure the injection TPR."""
     if len(segments) < 2:
         raise InputError(f'leave-one-capture-out needs at least 2 captures, got '
                          f'{len(segments)}')
@@ -104,17 +145,30 @@ def leave_one_out(segments: Sequence[Segment], profile: Profile) -> list[Split]:
         fe['overall'] = len(events)
         span_s = (int(seg.frames.time_ns[-1]) - int(seg.frames.time_ns[0])) * 1e-9
         events.sort(key=lambda e: (e.start_s, e.rule, e.arbitration_id))
+        flagged_injections = 0
+        rng = np.random.Generator(np.random.PCG64([seed, i]))
+        attacked, mask = with_injections(seg.frames, inject, rng)
+        if mask.any():
+            hit_a = np.zeros(len(attacked), bool)
+            for col in Detector(profile, model).detect_columns(attacked):
+                hit_a[col.frame_index] = True
+            flagged_injections = int((hit_a & mask).sum())
         out.append(Split(seg.source, tuple(s.source for s in rest), n, span_s / 60, fp, fe,
-                         tuple(events)))
+                         tuple(events), int(mask.sum()), flagged_injections))
     return out
 
 
 def summary(splits: Sequence[Split]) -> dict[str, Any]:
-    """All splits together: frames, minutes, FP, FPR, false events and events per 10 min."""
+    """All splits together: frames, minutes, FP, FPR, false events and events per 10 min,
+    injected frames, how many were flagged and their share (NaN without injections)."""
     frames = sum(s.frames for s in splits)
     minutes = sum(s.minutes for s in splits)
     fp = sum(s.false_positives['overall'] for s in splits)
     fe = sum(s.false_events['overall'] for s in splits)
+    injected = sum(s.injected for s in splits)
+    caught = sum(s.injected_flagged for s in splits)
     return {'frames': frames, 'minutes': minutes, 'false_positives': fp,
             'fpr': fp / frames if frames else float('nan'), 'false_events': fe,
-            'false_events_per_10_min': fe / minutes * 10 if minutes > 0 else float('nan')}
+            'false_events_per_10_min': fe / minutes * 10 if minutes > 0 else float('nan'),
+            'injected': injected, 'injected_flagged': caught,
+            'injection_tpr': caught / injected if injected else float('nan')}

@@ -1,0 +1,65 @@
+"""How far the clock-offset tolerances miss on a capture left out of training (ROAD benign starts).
+
+The leave-one-capture-out splits of ``simdat ids crossval ../shared/data/road``: trained on
+the benign starts of two captures, tracked over the third's benign start (training data only,
+never a scored window). Prints per left-out capture the checked ids whose grid offsets leave
+their tolerances there, each with its period, early/late tolerance and the extra tolerance
+[ms] that its worst frame would have needed. This is the evidence for what a tolerance margin
+would have to be to carry over between captures (issue 12, closing note of ids-honest).
+
+Run: bash -c '. tools/env.sh && python bench/crossval_margins.py'
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from common import ROOT, shared_data
+
+from simdat_ids.cli.train import benign_start
+from simdat_ids.detection.profile import load_profile
+from simdat_ids.detection.training import calibrate_segments
+from simdat_ids.rules import clock_offset
+from simdat_ids.rules.features import Features, codes
+
+PROFILE = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config/road_profile.yaml'
+
+
+def main() -> int:
+    """Print the per-id tolerance shortfalls of each split."""
+    road = shared_data('road')
+    if not (road / 'metadata.json').is_file():
+        print(f'ROAD data not found at {road}')
+        return 1
+    profile = load_profile(PROFILE)
+    logs = sorted(road.glob('*_attack_1.log'))
+    segments = [benign_start(p, road / 'metadata.json', None) for p in logs]
+    for held, log in enumerate(logs):
+        rest = [s for j, s in enumerate(segments) if j != held]
+        grid = calibrate_segments(rest, profile).clock_offset
+        assert grid is not None
+        feat = Features.of(segments[held].frames)
+        code = codes(feat.key, grid.keys)
+        safe = np.maximum(code, 0)
+        checked = (code >= 0) & grid.periodic[safe]
+        off = clock_offset.grid_offsets(feat.time_ns, np.where(checked, code, -1),
+                                        grid.period_s, grid.block_s)
+        need = np.maximum(np.maximum(-off - grid.early_tol_s[safe], off - grid.late_tol_s[safe]),
+                          0.0)
+        rows = []
+        for c in np.unique(code[checked]).tolist():
+            worst = float(np.nanmax(np.where(code == c, need, np.nan)))
+            if worst > 0:
+                rows.append((worst, c))
+        rows.sort(reverse=True)
+        cells = ', '.join(
+            f'0x{int(grid.keys[c]):X} (period {grid.period_s[c] * 1e3:.0f} ms, tolerance '
+            f'-{grid.early_tol_s[c] * 1e3:.1f}/+{grid.late_tol_s[c] * 1e3:.1f} ms): '
+            f'+{w * 1e3:.2f} ms' for w, c in rows) or 'none'
+        print(f'left out {Path(log).stem} ({int(grid.periodic.sum())} checked grids): {cells}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,62 @@
+"""`simdat ids crossval` over candidate ``fit:`` settings: the selection run, training data only.
+
+Each candidate is one ``--fit KEY=VALUE`` override of ``road_profile.yaml``; for each, the
+leave-one-capture-out splits on the ROAD benign starts (trained on two, run over the third's
+start, never scored) give all splits' false positives, FPR and false alert events, and the
+share of ``INJECT`` replayed frames per split that the detector flags (``simdat ids crossval
+--inject``: the detection side, without which any wider threshold would win). Prints one
+line per candidate, the shipped setting first, then the wall and CPU time of the whole sweep
+(the machine is shared: prefer the CPU figure). This is how a ``fit:`` change would be chosen
+before any scored window is looked at (issue 12).
+
+Run: bash -c '. tools/env.sh && python bench/crossval_sweep.py'
+"""
+
+from __future__ import annotations
+
+import time
+
+from common import ROOT, shared_data
+
+from simdat_ids.cli.crossval import with_fit
+from simdat_ids.cli.train import benign_start
+from simdat_ids.detection.profile import load_profile
+from simdat_ids.evaluation.crossval import leave_one_out, summary
+
+INJECT = 200
+PROFILE = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config/road_profile.yaml'
+CANDIDATES: tuple[tuple[str, ...], ...] = (
+    (),
+    ('tail_confidence=0.95',), ('tail_confidence=0.99',),
+    ('tail_fraction=0.05',), ('tail_fraction=0.15',), ('tail_fraction=0.2',),
+    ('tail_fraction=0.25',), ('tail_fraction=0.3',), ('tail_fraction=0.4',),
+    ('false_alarm_per_frame=1.0e-7',), ('false_alarm_per_frame=1.0e-5',),
+    ('offset_block_s=0.25',), ('offset_block_s=1.0',),
+    ('clock_drift=true',),
+)
+
+
+def main() -> int:
+    """Print one line per candidate setting."""
+    road = shared_data('road')
+    if not (road / 'metadata.json').is_file():
+        print(f'ROAD data not found at {road}')
+        return 1
+    base = load_profile(PROFILE)
+    logs = sorted(road.glob('*_attack_1.log'))
+    segments = [benign_start(p, road / 'metadata.json', None) for p in logs]
+    t0, c0 = time.perf_counter(), time.process_time()
+    for overrides in CANDIDATES:
+        total = summary(leave_one_out(segments, with_fit(base, list(overrides)), INJECT))
+        name = ', '.join(overrides) or 'shipped road_profile.yaml'
+        print(f'{name:<32} FP {total["false_positives"]:>4} (FPR {total["fpr"]:.5f}), false '
+              f'events {total["false_events"]:>3} in {total["minutes"]:.3f} min; replays '
+              f'flagged {total["injected_flagged"]}/{total["injected"]} (TPR '
+              f'{total["injection_tpr"]:.4f})')
+    print(f'sweep: wall {time.perf_counter() - t0:.1f} s, CPU {time.process_time() - c0:.1f} s'
+          f' ({len(CANDIDATES)} candidates x {len(logs)} splits)')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
