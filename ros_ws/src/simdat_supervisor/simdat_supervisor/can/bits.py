@@ -167,6 +167,8 @@ _CRC15_PAIR = tuple(array('H', np.bitwise_xor.outer(_SHIFTED[m + 1], _SHIFTED[m]
                     for m in range(7))
 _PAIR6, _PAIR4, _PAIR2, _PAIR0 = (_CRC15_PAIR[m] for m in (6, 4, 2, 0))
 _UNPACK8 = struct.Struct('>4H').unpack
+LENGTH8_TABLES = (_UNPACK8, _PAIR6, _PAIR4, _PAIR2, _PAIR0, _STUFF16, _STUFF15)
+"""What ``bits_after_header`` reads for 8 data bytes, for the forensic bus that inlines it."""
 
 
 class HeaderState(NamedTuple):

@@ -30,6 +30,7 @@ from typing import Iterable
 
 from simdat_supervisor.can.bits import (
     INTERMISSION_BITS,
+    LENGTH8_TABLES,
     HeaderState,
     arbitration_key,
     bits_after_header,
@@ -176,6 +177,7 @@ class ForensicBus:
         """
         future, keys, queues, push = self._future, self._keys, self._queues, heapq.heappush
         lengths = self._lengths
+        unpack8, pair6, pair4, pair2, pair0, stuff16, stuff15 = LENGTH8_TABLES
         # Every arbitration still to come starts at or after the end of the last window.
         eligible_ns = self._window_start_ns
         seq = self._seq
@@ -191,11 +193,26 @@ class ForensicBus:
             known = lengths.get(can_id << 5 | len(data) << 1 | extended)
             if known is None:
                 known = self._known(can_id, len(data), extended)
-            bits = known[1].get(data)
+            header, cache = known
+            bits = cache.get(data)
             if bits is None:
-                bits = bits_after_header(known[0], data)
-                if len(known[1]) < _MAX_PAYLOADS:
-                    known[1][data] = bits
+                if len(data) == 8:
+                    # bits_after_header(header, data) inlined for 8 data bytes: once per frame
+                    crc, state, bits = header
+                    a, b, c, d = unpack8(data)
+                    crc ^= pair6[a] ^ pair4[b] ^ pair2[c] ^ pair0[d]
+                    step = stuff16[state << 16 | a]
+                    bits += step >> 3
+                    step = stuff16[(step & 7) << 16 | b]
+                    bits += step >> 3
+                    step = stuff16[(step & 7) << 16 | c]
+                    bits += step >> 3
+                    step = stuff16[(step & 7) << 16 | d]
+                    bits += (step >> 3) + (stuff15[(step & 7) << 15 | crc] >> 3)
+                else:
+                    bits = bits_after_header(header, data)
+                if len(cache) < _MAX_PAYLOADS:
+                    cache[data] = bits
             if release_ns <= eligible_ns:
                 # self._put_ready(key, entry) inlined: the hot path
                 entry = (release_ns, seq, bits, frame)
@@ -205,7 +222,7 @@ class ForensicBus:
                         queue = self._new_queue(key)
                     push(keys, key)
                     queue.append(entry)
-                elif entry > queue[-1]:
+                elif release_ns >= queue[-1][0]:  # and a larger seq: entry > queue[-1]
                     queue.append(entry)
                 else:
                     insort(queue, entry)
@@ -303,7 +320,7 @@ class ForensicBus:
             entry = queue.popleft()
             if not queue:
                 pop(keys)
-            frame_bits, frame = entry[2], entry[3]
+            _, _, frame_bits, frame = entry
             if faults is not None:
                 verdict = self._fault(key, entry, now_ns, idle_ns, end_ns)
                 if verdict is not None:
