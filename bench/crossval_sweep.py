@@ -1,6 +1,7 @@
 """`simdat ids crossval` over candidate ``fit:`` settings: the selection run, training data only.
 
-Each candidate is one ``--fit KEY=VALUE`` override of ``road_profile.yaml``; for each, the
+Each candidate is one ``--fit KEY=VALUE`` override of ``road_profile.yaml`` (and, last, the
+code switch ``training.TOLERANCE_SPREAD_FACTOR``); for each, the
 leave-one-capture-out splits on the ROAD benign starts (trained on two, run over the third's
 start, never scored) give all splits' false positives, FPR and false alert events, and the
 share of ``INJECT`` replayed frames per split that the detector flags (``simdat ids crossval
@@ -20,6 +21,7 @@ from common import ROOT, shared_data
 
 from simdat_ids.cli.crossval import with_fit
 from simdat_ids.cli.train import benign_start
+from simdat_ids.detection import training
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.evaluation.crossval import leave_one_out, summary
 
@@ -34,6 +36,7 @@ CANDIDATES: tuple[tuple[str, ...], ...] = (
     ('offset_block_s=0.25',), ('offset_block_s=1.0',),
     ('clock_drift=true',),
 )
+SPREAD_FACTORS = (1.0, 2.0)  # merged grid tolerances widened by the captures' spread
 
 
 def main() -> int:
@@ -53,8 +56,17 @@ def main() -> int:
               f'events {total["false_events"]:>3} in {total["minutes"]:.3f} min; replays '
               f'flagged {total["injected_flagged"]}/{total["injected"]} (TPR '
               f'{total["injection_tpr"]:.4f})')
+    for factor in SPREAD_FACTORS:  # a code switch, not a fit: key (detection/training.py)
+        training.TOLERANCE_SPREAD_FACTOR = factor
+        total = summary(leave_one_out(segments, base, INJECT))
+        training.TOLERANCE_SPREAD_FACTOR = 0.0
+        name = f'tolerance spread factor {factor:g}'
+        print(f'{name:<32} FP {total["false_positives"]:>4} (FPR {total["fpr"]:.5f}), false '
+              f'events {total["false_events"]:>3} in {total["minutes"]:.3f} min; replays '
+              f'flagged {total["injected_flagged"]}/{total["injected"]} (TPR '
+              f'{total["injection_tpr"]:.4f})')
     print(f'sweep: wall {time.perf_counter() - t0:.1f} s, CPU {time.process_time() - c0:.1f} s'
-          f' ({len(CANDIDATES)} candidates x {len(logs)} splits)')
+          f' ({len(CANDIDATES) + len(SPREAD_FACTORS)} candidates x {len(logs)} splits)')
     return 0
 
 

@@ -24,6 +24,11 @@ from simdat_ids.rules import clock_offset
 from simdat_ids.rules.features import Features, codes
 
 SEGMENT_GAP_NS = 1_000_000_000  # between appended segments: longer than any period or window
+# Merged clock-offset tolerances: the widest of the segments plus this many times their
+# spread (widest - narrowest of the segments that have a grid for the id). 0 in every shipped
+# model: `python bench/crossval_sweep.py` tried 1 and 2 (fewer false alarms on a left-out
+# start, but fewer replays flagged there), so it stays an experiment's switch.
+TOLERANCE_SPREAD_FACTOR = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,6 +60,8 @@ def merge_grids(models: Sequence[clock_offset.ClockOffsetModel]) -> clock_offset
     early = np.zeros(n)
     late = np.zeros(n)
     one = np.ones(n, bool)
+    narrow_early = np.full(n, np.inf)
+    narrow_late = np.full(n, np.inf)
     periods: list[list[float]] = [[] for _ in range(n)]
     for m in models:
         pos = codes(m.keys, keys)
@@ -62,6 +69,10 @@ def merge_grids(models: Sequence[clock_offset.ClockOffsetModel]) -> clock_offset
         periodic[pos] &= m.periodic
         early[pos] = np.maximum(early[pos], m.early_tol_s)
         late[pos] = np.maximum(late[pos], m.late_tol_s)
+        narrow_early[pos] = np.where(m.periodic, np.minimum(narrow_early[pos], m.early_tol_s),
+                                     narrow_early[pos])
+        narrow_late[pos] = np.where(m.periodic, np.minimum(narrow_late[pos], m.late_tol_s),
+                                    narrow_late[pos])
         one[pos] &= m.one_per_slot | ~m.periodic
         for p, per, ok in zip(pos.tolist(), m.period_s.tolist(), m.periodic.tolist(),
                               strict=True):
@@ -69,6 +80,12 @@ def merge_grids(models: Sequence[clock_offset.ClockOffsetModel]) -> clock_offset
                 periods[p].append(per)
     period = np.array([float(np.median(p)) if p else 1.0 for p in periods])
     periodic &= seen & np.array([bool(p) for p in periods])
+    if TOLERANCE_SPREAD_FACTOR > 0:
+        k = TOLERANCE_SPREAD_FACTOR
+        has = np.isfinite(narrow_early)
+        early[has] += k * (early[has] - narrow_early[has])
+        late[has] += k * (late[has] - narrow_late[has])
+        periodic &= (early < period / 2) & (late < period / 2)
     # The widest phase-step sigma of the segments that could estimate one (drift check).
     # The mean step is relative to the period it was measured with: each segment's becomes
     # the step its true period (segment period + mean step per block's slots) makes on the
