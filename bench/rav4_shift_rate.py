@@ -1,0 +1,89 @@
+"""The RAV4 profile's engine-speed rate limit on the RAV4 sim's benign drive: what trips it.
+
+Runs the RAV4 preset's benign scenario (simdat_vehicle/config/rav4_scenario.yaml, 120 s,
+seed 3, in-process), fits ``rav4_profile.yaml`` on its first 30 s (as tests/test_ids_rav4.py
+does) and prints every rate-limit alert of the whole drive, with the powertrain state the run
+recorded in the ticks around it (engine speed, converter slip, gear -> target gear, shift in
+progress, throttle) and the torque the engine would need for that speed change,
+J * d(omega)/dt with the preset's engine inertia. Evidence for which side is wrong, the
+vehicle model or the profile (issue 12 note of ids-honest).
+
+Run: bash -c '. tools/env.sh && python bench/rav4_shift_rate.py'
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import yaml
+from common import ROOT
+
+from simdat_ids.detection.detector import Detector
+from simdat_ids.detection.ids_client import packaged
+from simdat_ids.detection.model import calibrate
+from simdat_ids.detection.profile import load_profile
+from simdat_ids.evaluation.sim_run import read_run
+from simdat_supervisor import cli
+
+VEHICLE = ROOT / 'ros_ws/src/simdat_vehicle/simdat_vehicle/config'
+TRAIN_UNTIL_NS = 30_000_000_000
+
+
+def main() -> int:
+    """Run the drive and print the rate-limit alerts with their context."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / 'run'
+        if cli.main(['run', '--scenario', str(VEHICLE / 'rav4_scenario.yaml'), '--mode',
+                     'inprocess', '--duration', '120', '--seed', '3', '--clients',
+                     'brake,bus,powertrain,sensor', '--out', str(out), '--quiet']) != 0:
+            return 1
+        frames = read_run(out).frames
+        states = pq.read_table(out / 'parquet' / 'ecu_states.parquet').to_pydict()
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')  # the DBC's skipped message (PCS_HUD)
+        profile = load_profile(packaged('rav4_profile.yaml'))
+    train = frames.take(np.nonzero(frames.time_ns < TRAIN_UNTIL_NS)[0])
+    detector = Detector(profile, calibrate(train, profile, 'rav4_scenario.yaml seed 3, 0-30 s'))
+    alerts = [a for a in detector.detect(frames) if 'rate' in a.detail]
+    preset = yaml.safe_load((VEHICLE / 'rav4_2018.yaml').read_text())
+    inertia = _find(preset, 'inertia_kgm2')
+    t_s = np.array(states['time_ns']) * 1e-9
+    rpm = np.array(states['powertrain_engine_speed_radps']) * 60 / (2 * math.pi)
+    print(f'{len(alerts)} rate-limit alerts on the 120 s benign drive (limit '
+          f'{alerts[0].threshold if alerts else float("nan"):.0f} rad/s^2); engine inertia '
+          f'{inertia} kg m^2 (rav4_2018.yaml)')
+    for a in alerts:
+        i = int(np.searchsorted(t_s, a.time_ns * 1e-9))
+        print(f'alert at {a.time_ns * 1e-9:.3f} s: {a.residual:.0f} rad/s^2')
+        for j in range(max(i - 3, 1), min(i + 2, t_s.shape[0])):
+            d_radps = (rpm[j] - rpm[j - 1]) * 2 * math.pi / 60
+            torque = inertia * d_radps / (t_s[j] - t_s[j - 1])
+            print(f'  {t_s[j]:7.2f} s  {rpm[j]:5.0f} rpm  slip '
+                  f'{states["powertrain_converter_slip"][j]:.3f}  gear '
+                  f'{states["powertrain_gear"][j]}->{states["powertrain_target_gear"][j]}  '
+                  f'shift {int(states["powertrain_shift_in_progress"][j])}  throttle '
+                  f'{states["powertrain_throttle"][j]:.2f}  J dw/dt {torque:7.0f} Nm')
+    return 0
+
+
+def _find(doc: object, key: str) -> float:
+    """The first value of ``key`` in the engine section of a nested preset document."""
+    if isinstance(doc, dict):
+        engine = doc.get('engine')
+        if isinstance(engine, dict) and key in engine:
+            return float(engine[key])
+        for value in doc.values():
+            found = _find(value, key)
+            if not math.isnan(found):
+                return found
+    return math.nan
+
+
+if __name__ == '__main__':
+    sys.exit(main())
