@@ -204,3 +204,53 @@ def test_fit_recovers_the_jitter_of_a_simulated_trace() -> None:
     k = timing_stats.class_of(params, 0.01)
     assert fitted.period_classes[k].scale_log_mean == pytest.approx(
         params.period_classes[k].scale_log_mean, abs=0.5)
+
+
+def _reference_releases(timing: EcuTiming, name: str, cycle_ns: int, delay_ns: int,
+                        count: int) -> list[int | None]:
+    """The instants as CyclicSchedule drew them before issue 14: per instance random(3) and
+    beta(shape, shape) from numpy, None for a skipped instance."""
+    from simdat_vehicle.can.ecu_timing import _child, _rng
+
+    params, clock = timing.params, timing.clock
+    c = params.period_class(cycle_ns)
+    rng = _rng(_child(timing._sequence, name))
+    scale = min(float(np.exp(rng.normal(c.scale_log_mean, c.scale_log_sd))), params.max_scale)
+    out: list[int | None] = []
+    last = -1
+    for n in range(count):
+        local = float(delay_ns + n * cycle_ns)
+        u_skip, u_over, u_frac = rng.random(3)
+        local += scale * cycle_ns * float(rng.beta(c.shape, c.shape))
+        if u_over < c.overrun_probability:
+            local += u_frac * c.overrun_max_fraction * cycle_ns
+        release = max(clock.to_global_ns(local), last + 1)
+        skip = n > 0 and u_skip < c.skip_probability
+        out.append(None if skip else release)
+        if not skip:
+            last = release
+    return out
+
+
+@pytest.mark.parametrize('shape', [0.05, 0.2, 0.4, 1.0, 1.5, 4.0])
+def test_block_drawn_jitter_equals_numpy_beta(shape: float) -> None:
+    """Johnk's beta on block-drawn uniforms (shape <= 1) and numpy's beta (shape > 1) give
+    the instants of one random(3) + beta(shape, shape) per instance, bit for bit, over
+    thousands of instances (several block refills), skips and overruns included."""
+    base = load_ecu_timing()
+    classes = tuple(c.model_copy(update={'shape': shape, 'skip_probability': 0.05,
+                                         'overrun_probability': 0.1})
+                    for c in base.period_classes)
+    params = base.model_copy(update={'period_classes': classes})
+    for seed in (0, 7):
+        timing = EcuTiming(params, 'ENGINE', seed)
+        schedule = timing.cyclic('ENGINE_DATA', 10_000_000, 3_000_000)
+        count = 3000
+        expected = _reference_releases(timing, 'ENGINE_DATA', 10_000_000, 3_000_000, count)
+        got: list[int] = []
+        end_ns = 0
+        while len(got) < sum(r is not None for r in expected[:count - 5]):
+            end_ns += TICK_NS
+            got += schedule.releases_before(end_ns)
+        wanted = [r for r in expected if r is not None][:len(got)]
+        assert got == wanted

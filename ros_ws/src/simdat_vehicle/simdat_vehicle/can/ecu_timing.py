@@ -20,6 +20,7 @@ on how instances fall into ticks or on the other messages. Times are integer nan
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -34,6 +35,8 @@ from simdat_vehicle.protocol.step import component_seed_sequence
 DEFAULT_TIMING_PATH = Path(__file__).resolve().parents[1] / 'config' / 'ecu_timing.yaml'
 PPM = 1e-6
 NS_PER_MS = 1_000_000
+UNIFORM_BLOCK = 512
+"""Uniforms drawn from a message's stream at a time (about 70 releases' worth)."""
 
 
 class _Strict(BaseModel):
@@ -124,6 +127,16 @@ def default_ecu_timing() -> EcuTimingParams:
     return load_ecu_timing()
 
 
+def _johnk_log(u: float, v: float, shape: float) -> float:
+    """Johnk's beta(shape, shape) in log space, numpy's branch for X + Y underflowing to 0."""
+    log_x = math.log(u) / shape
+    log_y = math.log(v) / shape
+    log_max = log_x if log_x > log_y else log_y
+    log_x -= log_max
+    log_y -= log_max
+    return math.exp(log_x - math.log(math.exp(log_x) + math.exp(log_y)))
+
+
 def _child(parent: np.random.SeedSequence, name: str) -> np.random.SeedSequence:
     key = int.from_bytes(hashlib.sha256(name.encode()).digest()[:8], 'little')
     return np.random.SeedSequence(entropy=parent.entropy,
@@ -201,25 +214,60 @@ class CyclicSchedule:
         self._skip_probability = self._params.skip_probability
         self._boot_ns = self._clock.boot_offset_ns
         self._rate = 1.0 + self._clock.drift_ppm * PPM
+        self._johnk = self._shape <= 1.0
+        self._inverse_shape = 1.0 / self._shape
+        self._block: list[float] = []   # uniforms drawn from the stream, not used yet
+        self._pos = 0
         self._n = 0
         self._last_ns = -1
         self._next: int | None = None  # next release, None if that instance is skipped
         self._due_ns = 0
         self._draw()
 
-    def _draw(self) -> None:
-        """Draw instance ``self._n`` (jitter, overrun, skip): always the same 4 numbers.
+    def _refill(self, pos: int) -> list[float]:
+        """The uniforms not used yet, then the next UNIFORM_BLOCK of the message's stream."""
+        self._block = self._block[pos:] + self._rng.random(UNIFORM_BLOCK).tolist()
+        self._pos = 0
+        return self._block
 
-        The arithmetic is EcuClock.to_global_ns's and the order of the draws is fixed (3
-        uniforms, then the beta), so the instants are the same for any tick length.
+    def _draw(self) -> None:
+        """Draw instance ``self._n`` (jitter, overrun, skip): 3 uniforms, then the beta.
+
+        The arithmetic is EcuClock.to_global_ns's and the order of the draws is fixed, so the
+        instants are the same for any tick length. With shape <= 1 numpy's Generator.beta is
+        Johnk's algorithm on the stream's uniforms (numpy/random/src/distributions/
+        distributions.c, random_beta); it is run here, the same operations, on uniforms
+        taken from the stream in blocks: the same numbers as 3 ``random()`` and one
+        ``beta(shape, shape)`` per instance (test_ecu_timing checks it), without two numpy
+        calls per frame. Nothing else draws from a message's stream after its scale.
         """
         n, period = self._n, self.cycle_time_ns
         local = float(self.start_delay_ns + n * period)
         skip = False
         if self._enabled:
-            rng = self._rng
-            u_skip, u_over, u_frac = rng.random(3).tolist()
-            local += self._jitter_bound_ns * rng.beta(self._shape, self._shape)
+            if self._johnk:
+                block, pos = self._block, self._pos
+                if pos + 3 > len(block):
+                    block, pos = self._refill(pos), 0
+                u_skip, u_over, u_frac = block[pos], block[pos + 1], block[pos + 2]
+                pos += 3
+                inverse = self._inverse_shape
+                while True:
+                    if pos + 2 > len(block):
+                        block, pos = self._refill(pos), 0
+                    u, v = block[pos], block[pos + 1]
+                    pos += 2
+                    x_part, y_part = u ** inverse, v ** inverse
+                    total = x_part + y_part
+                    if total <= 1.0 and u + v > 0.0:
+                        break
+                self._pos = pos
+                x = x_part / total if total > 0 else _johnk_log(u, v, self._shape)
+            else:
+                rng = self._rng
+                u_skip, u_over, u_frac = rng.random(3).tolist()
+                x = rng.beta(self._shape, self._shape)
+            local += self._jitter_bound_ns * x
             if u_over < self._overrun_probability:
                 local += u_frac * self._overrun_max * period
             skip = n > 0 and u_skip < self._skip_probability
