@@ -4,9 +4,11 @@ Closed loop: 50 IDs at 1 ms periods, each sender keeps a backlog of 20 frames pe
 20 ms tick's worth), so the bus is saturated in every window; delivered frames are replaced
 at the next tick, in delivery order. Two payload kinds: every payload distinct (each frame
 length computed afresh) and steady signals with an alive counter (lengths from the content
-cache). "Including frame building" adds building each ``CanFrame`` (payload and object) in
-this script. Each figure is the best of ``--repeat`` runs: on a shared machine the least
-disturbed run is the closest to an idle one (say so next to wall-clock figures).
+cache). "Including frame building" adds building each frame (payload and object) in this
+script, once with ``CanFrame(...)`` and once with ``make_frame(...)`` (the same arguments and
+checks without type()'s call protocol; on a tree without it, ``CanFrame`` again). Each figure
+is the best of ``--repeat`` runs: on a shared machine the least disturbed run is the closest
+to an idle one (say so next to wall-clock figures).
 Prints figures; asserts nothing (timings belong here, not in tests).
 
     . tools/env.sh && python bench/bus.py [--repeat 5] [--ticks 500]   (JSON line at the end)
@@ -29,7 +31,11 @@ from pathlib import Path
 from typing import Callable
 
 from simdat_supervisor.can.forensic_bus import ForensicBus
+from simdat_vehicle.can import frame as frame_module
 from simdat_vehicle.can.frame import CanFrame
+
+# the tree given by --tree may predate make_frame
+make_frame: Callable[..., CanFrame] = getattr(frame_module, 'make_frame', CanFrame)
 
 TICK_NS = 20_000_000
 IDS = tuple(range(0x100, 0x100 + 50))
@@ -47,11 +53,12 @@ def _steady(can_id: int, n: int) -> bytes:
     return bytes((0x12, can_id & 0xFF, 0x34, 0x56, n % 15, 0, 0, (can_id + n % 15) & 0xFF))
 
 
-def run_once(payload: Callable[[int, int], bytes], ticks: int) -> dict[str, float]:
+def run_once(payload: Callable[[int, int], bytes], ticks: int,
+             build: Callable[..., CanFrame] = CanFrame) -> dict[str, float]:
     """One closed-loop run: simulated seconds, frames, bits, and wall/CPU seconds spent."""
     clock, cpu = time.perf_counter, time.process_time
     bus = ForensicBus(500_000)
-    bus.submit(CanFrame(i, payload(i, n), sender='bench', queued_time_ns=n * PERIOD_NS)
+    bus.submit(build(i, payload(i, n), sender='bench', queued_time_ns=n * PERIOD_NS)
                for i in IDS for n in range(BACKLOG))
     sent = dict.fromkeys(IDS, BACKLOG)
     frames = bits = busy_ns = 0
@@ -72,8 +79,8 @@ def run_once(payload: Callable[[int, int], bytes], ticks: int) -> dict[str, floa
             can_id = delivered.arbitration_id
             n = sent[can_id]
             sent[can_id] = n + 1
-            new.append(CanFrame(can_id, payload(can_id, n), sender='bench',
-                                queued_time_ns=release_ns))
+            new.append(build(can_id, payload(can_id, n), sender='bench',
+                             queued_time_ns=release_ns))
         t0, c0 = clock(), cpu()
         bus.submit(new)
         bus_s += clock() - t0
@@ -87,12 +94,15 @@ def run_once(payload: Callable[[int, int], bytes], ticks: int) -> dict[str, floa
 def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500,
         repeat: int = 5) -> dict[str, float]:
     """Best of ``repeat`` runs of ``run_once``; prints them and returns x-real-time figures."""
-    runs = [run_once(payload, ticks) for _ in range(repeat)]
+    runs, made = [], []
+    for _ in range(repeat):
+        runs.append(run_once(payload, ticks))
+        made.append(run_once(payload, ticks, make_frame))
     first = runs[0]
     sim_s, frames = first['sim_s'], first['frames']
 
-    def best(key: str) -> float:
-        return min(r[key] for r in runs)
+    def best(key: str, among: list[dict[str, float]] = runs) -> float:
+        return min(r[key] for r in among)
 
     print(f'-- {label}')
     print(f'simulated {sim_s:.1f} s of a saturated 500 kbit/s bus: {frames} frames, '
@@ -105,10 +115,16 @@ def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500,
           f'{sim_s / best("wall_s"):.1f}x real time, {1e6 * best("wall_s") / frames:.2f} us '
           f'per frame; {best("cpu_s"):.3f} s CPU = {sim_s / best("cpu_s"):.1f}x '
           '(wall figures inflated on a shared machine)')
+    wall_s, cpu_s = best('wall_s', made), best('cpu_s', made)
+    print(f'incl. building them with make_frame: {wall_s:.3f} s wall = {sim_s / wall_s:.1f}x '
+          f'real time, {1e6 * wall_s / frames:.2f} us per frame; {cpu_s:.3f} s CPU = '
+          f'{sim_s / cpu_s:.1f}x')
     return {'bus_x_real_time': round(sim_s / best('bus_s'), 1),
             'bus_x_real_time_cpu': round(sim_s / best('bus_cpu_s'), 1),
             'incl_building_x_real_time': round(sim_s / best('wall_s'), 1),
-            'incl_building_x_real_time_cpu': round(sim_s / best('cpu_s'), 1)}
+            'incl_building_x_real_time_cpu': round(sim_s / best('cpu_s'), 1),
+            'incl_make_frame_x_real_time': round(sim_s / wall_s, 1),
+            'incl_make_frame_x_real_time_cpu': round(sim_s / cpu_s, 1)}
 
 
 def _tree_figures(tree: Path | None, ticks: int) -> dict[str, dict[str, float]]:

@@ -9,7 +9,7 @@ import pickle
 import pytest
 
 from simdat_vehicle.can import frame as frame_module
-from simdat_vehicle.can.frame import NOT_SENT_NS, CanFrame
+from simdat_vehicle.can.frame import NOT_SENT_NS, CanFrame, make_frame
 
 
 def test_fields_defaults_and_value_semantics() -> None:
@@ -48,3 +48,18 @@ def test_twin_layout_matches() -> None:
     # keeps the field lists equal too
     names = tuple(f.name for f in dataclasses.fields(CanFrame))
     assert frame_module._Unfrozen.__slots__ == CanFrame.__slots__ == names
+
+
+def test_make_frame_is_the_constructor() -> None:
+    for args, kwargs in (((0x123, b'\x01'), {'sender': 'ecu', 'tick': 2, 'queued_time_ns': 7}),
+                         ((0x1ABCDE12, b'', True, 'a', 1, 2, 3), {}),
+                         ((0x7FF, bytes(8)), {})):
+        made = make_frame(*args, **kwargs)
+        assert type(made) is CanFrame and made == CanFrame(*args, **kwargs)
+        assert hash(made) == hash(CanFrame(*args, **kwargs))
+    for bad in ((0x800, b''), (1, bytes(9))):
+        with pytest.raises(ValueError) as made_error:
+            make_frame(*bad)
+        with pytest.raises(ValueError) as built_error:
+            CanFrame(*bad)
+        assert str(made_error.value) == str(built_error.value)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import partial
 
 MAX_STANDARD_ID = 0x7FF
 MAX_EXTENDED_ID = 0x1FFFFFFF
@@ -79,3 +80,11 @@ class _Unfrozen:
 
 
 _NEW = object.__new__
+
+
+make_frame = partial(CanFrame.__new__, CanFrame)
+"""``CanFrame(...)``: the same arguments, checks and result, for producers on a hot path.
+
+A plain call skips ``type()``'s call protocol, which turns keyword arguments into a dict and
+back: with keywords about 0.2 us of the constructor's 0.47 (bench/bus.py prints both).
+"""
