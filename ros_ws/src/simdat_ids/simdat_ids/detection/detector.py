@@ -233,7 +233,8 @@ class SilenceMonitor:
     def observe(self, batch: FrameBatch) -> None:
         """Note the last frame time of every id in batch."""
         last, reported = self._last_ns, self._reported
-        for k, t in zip(batch.key.tolist(), batch.time_ns.tolist(), strict=True):
+        times, keys, _, _ = batch.py_columns
+        for k, t in zip(keys, times, strict=True):
             last[k] = t  # bus order: the last one wins
             reported.discard(k)
 

@@ -80,10 +80,7 @@ class FrameStream:
         """The alerts of a batch of new frames (frame index = row + ``index_offset``) and, with
         clock-offset grids, the grid alerts decided now (an earlier frame's may come late)."""
         n = len(batch)
-        times = batch.time_ns.tolist()
-        keys = batch.key.tolist()
-        dlcs = batch.dlc.tolist()
-        raw = np.ascontiguousarray(batch.data).tobytes()
+        times, keys, dlcs, raw = batch.py_columns
         out: list[AlertRow] = []
         last, signals, latest = self._last, self._signals, self._latest.values
         timing, rng, burst, kin = self._timing, self._range, self._burst, self._kinematic

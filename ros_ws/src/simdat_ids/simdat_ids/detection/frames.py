@@ -46,6 +46,14 @@ class FrameBatch:
         return key
 
     @cached_property
+    def py_columns(self) -> tuple[list[int], list[int], list[int], bytes]:
+        """The batch as Python values, for per-frame loops: times [ns], id keys (as ``key``),
+        DLCs and the payloads as one bytes of 8 per frame (computed once; ``from_frames``
+        fills it from the frames themselves)."""
+        return (self.time_ns.tolist(), self.key.tolist(), self.dlc.tolist(),
+                np.ascontiguousarray(self.data).tobytes())
+
+    @cached_property
     def _rows_by_key(self) -> dict[int, np.ndarray]:
         key = self.key
         order = np.argsort(key, kind='stable')
@@ -131,16 +139,21 @@ class FrameBatch:
         n = len(frames)
         times = [f.bus_time_ns if f.bus_time_ns != NOT_SENT_NS else f.queued_time_ns
                  for f in frames]
+        ids = [f.arbitration_id for f in frames]
+        ext = [f.is_extended_id for f in frames]
+        dlcs = [len(f.data) for f in frames]
         # One buffer of zero-padded payloads (classic CAN: at most 8 bytes, CanFrame checks).
-        payload = np.frombuffer(b''.join([bytes(f.data).ljust(8, b'\0') for f in frames]),
-                                np.uint8).reshape(n, 8).copy()
-        return FrameBatch(
+        raw = b''.join([bytes(f.data).ljust(8, b'\0') for f in frames])
+        batch = FrameBatch(
             np.array(times, np.int64),
-            np.array([f.arbitration_id for f in frames], np.uint32),
-            np.array([len(f.data) for f in frames], np.uint8),
-            payload,
-            np.array([f.is_extended_id for f in frames], bool),
+            np.array(ids, np.uint32),
+            np.array(dlcs, np.uint8),
+            np.frombuffer(raw, np.uint8).reshape(n, 8).copy(),
+            np.array(ext, bool),
         )
+        keys = [i | EXTENDED_KEY_BIT if e else i for i, e in zip(ids, ext, strict=True)]
+        batch.__dict__['py_columns'] = (times, keys, dlcs, raw)  # as the property computes it
+        return batch
 
     @staticmethod
     def from_messages(
