@@ -213,33 +213,39 @@ def band_row(eng: EngineCoupling, omega_wheel: float, speed_mps: float, tol: flo
     ``ratios``: ``eng.overall_ratios``, if the caller keeps them."""
     skew = eng.sample_skew_s
     rel = eng.relative_tolerance
+    down, up = 1.0 - rel, 1.0 + rel
     idle = eng.idle_speed_radps
+    idle_hi = idle + tol
     cap = eng.max_speed_radps + tol
     conv = eng.converter
     slipping = conv is not None and speed_mps < conv.lockup_min_speed_mps
     lo: list[float] = []
     hi: list[float] = []
     feasible = 0
-    for g, ratio in enumerate(eng.overall_ratios if ratios is None else ratios):
+    bit = 1
+    for ratio in (eng.overall_ratios if ratios is None else ratios):
         line = omega_wheel * ratio
         slack = wheel_accel_radps2 * ratio * skew if skew > 0.0 else 0.0
-        lo.append(line * (1.0 - rel) - tol - slack)
-        h = idle + tol if line < idle else line * (1.0 + rel) + tol + slack
+        lo.append(line * down - tol - slack)
+        h = idle_hi if line < idle else line * up + tol + slack
         if slipping:
             assert conv is not None
             h = max(h, max(line / conv.min_speed_ratio, conv.stall_speed_radps) + tol)
         if line <= cap:
-            feasible |= 1 << g
+            feasible |= bit
         hi.append(min(h, cap))
+        bit <<= 1
     return lo, hi, feasible
 
 
 def fit_bits(w: float, lo: list[float], hi: list[float], feasible: int) -> int:
     """The gears (bitmask) whose band holds engine speed ``w`` [rad/s]."""
     bits = 0
-    for g, (low, high) in enumerate(zip(lo, hi, strict=True)):
+    bit = 1
+    for low, high in zip(lo, hi, strict=True):
         if low <= w <= high:
-            bits |= 1 << g
+            bits |= bit
+        bit <<= 1
     return bits & feasible
 
 
