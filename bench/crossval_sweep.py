@@ -4,8 +4,9 @@ Each candidate is one ``--fit KEY=VALUE`` override of ``road_profile.yaml`` (and
 code switch ``training.TOLERANCE_SPREAD_FACTOR``); for each, the
 leave-one-capture-out splits on the ROAD benign starts (trained on two, run over the third's
 start, never scored) give all splits' false positives, FPR and false alert events, and the
-share of ``INJECT`` replayed frames per split that the detector flags (``simdat ids crossval
---inject``: the detection side, without which any wider threshold would win). Prints one
+share of ``INJECT`` replayed frames per split that the detector flags and of the frames of
+``MASQUERADE`` masqueraded ids per split (``simdat ids crossval --inject --masquerade``: the
+detection side, without which any wider threshold would win). Prints one
 line per candidate, the shipped setting first, then the wall and CPU time of the whole sweep
 (the machine is shared: prefer the CPU figure). This is how a ``fit:`` change would be chosen
 before any scored window is looked at (issue 12).
@@ -16,6 +17,7 @@ Run: bash -c '. tools/env.sh && python bench/crossval_sweep.py'
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from common import ROOT, shared_data
 
@@ -26,6 +28,7 @@ from simdat_ids.detection.profile import load_profile
 from simdat_ids.evaluation.crossval import leave_one_out, summary
 
 INJECT = 200
+MASQUERADE = 20
 PROFILE = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config/road_profile.yaml'
 CANDIDATES: tuple[tuple[str, ...], ...] = (
     (),
@@ -50,24 +53,23 @@ def main() -> int:
     segments = [benign_start(p, road / 'metadata.json', None) for p in logs]
     t0, c0 = time.perf_counter(), time.process_time()
     for overrides in CANDIDATES:
-        total = summary(leave_one_out(segments, with_fit(base, list(overrides)), INJECT))
-        name = ', '.join(overrides) or 'shipped road_profile.yaml'
-        print(f'{name:<32} FP {total["false_positives"]:>4} (FPR {total["fpr"]:.5f}), false '
-              f'events {total["false_events"]:>3} in {total["minutes"]:.3f} min; replays '
-              f'flagged {total["injected_flagged"]}/{total["injected"]} (TPR '
-              f'{total["injection_tpr"]:.4f})')
+        total = summary(leave_one_out(segments, with_fit(base, list(overrides)), INJECT,
+                                      masquerade=MASQUERADE))
+        _line(', '.join(overrides) or 'shipped road_profile.yaml', total)
     for factor in SPREAD_FACTORS:  # a code switch, not a fit: key (detection/training.py)
         training.TOLERANCE_SPREAD_FACTOR = factor
-        total = summary(leave_one_out(segments, base, INJECT))
+        total = summary(leave_one_out(segments, base, INJECT, masquerade=MASQUERADE))
         training.TOLERANCE_SPREAD_FACTOR = 0.0
-        name = f'tolerance spread factor {factor:g}'
-        print(f'{name:<32} FP {total["false_positives"]:>4} (FPR {total["fpr"]:.5f}), false '
-              f'events {total["false_events"]:>3} in {total["minutes"]:.3f} min; replays '
-              f'flagged {total["injected_flagged"]}/{total["injected"]} (TPR '
-              f'{total["injection_tpr"]:.4f})')
+        _line(f'tolerance spread factor {factor:g}', total)
     print(f'sweep: wall {time.perf_counter() - t0:.1f} s, CPU {time.process_time() - c0:.1f} s'
           f' ({len(CANDIDATES) + len(SPREAD_FACTORS)} candidates x {len(logs)} splits)')
     return 0
+
+
+def _line(name: str, total: dict[str, Any]) -> None:
+    print(f'{name:<30} FP {total["false_positives"]:>3} (FPR {total["fpr"]:.5f}), false '
+          f'events {total["false_events"]:>2}; replays {total["injection_tpr"]:.4f}, '
+          f'masqueraded frames {total["masquerade_tpr"]:.4f}')
 
 
 if __name__ == '__main__':

@@ -11,7 +11,12 @@ from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.detection.training import Segment
 from simdat_ids.errors import InputError
-from simdat_ids.evaluation.crossval import leave_one_out, summary, with_injections
+from simdat_ids.evaluation.crossval import (
+    leave_one_out,
+    summary,
+    with_injections,
+    with_masquerades,
+)
 
 PROFILE = load_profile(Path(__file__).resolve().parents[1] / 'simdat_ids' / 'config'
                        / 'road_profile.yaml')
@@ -78,3 +83,20 @@ def test_replays_inserted_into_a_held_out_segment_are_counted_when_flagged() -> 
     total = summary(splits)
     assert total['injected'] == 120 and total['injection_tpr'] == pytest.approx(
         sum(s.injected_flagged for s in splits) / 120)
+
+
+def test_a_masqueraded_id_moves_its_frames_of_one_window_by_a_third_of_its_period() -> None:
+    seg = capture(4)
+    moved_batch, moved, episodes = with_masquerades(seg.frames, 1,
+                                                    np.random.Generator(np.random.PCG64(3)))
+    assert len(episodes) == 1 and np.array_equal(np.nonzero(moved)[0], np.sort(episodes[0]))
+    assert np.all(np.diff(moved_batch.time_ns) >= 0) and len(moved_batch) == len(seg.frames)
+    ident = set(moved_batch.arbitration_id[moved].tolist())
+    assert len(ident) == 1
+    period_s = {0x100: 0.01, 0x110: 0.02, 0x120: 0.05}[ident.pop()]
+    assert 0.9 / period_s <= moved.sum() <= 1.1 / period_s + 1  # one second of its frames
+    splits = leave_one_out([capture(1), capture(2), capture(3)], PROFILE, masquerade=3)
+    # Three strictly periodic ECUs each moved by a third of a period: every episode is seen.
+    assert all(s.episodes == 3 and s.episodes_flagged == 3 for s in splits)
+    assert all(0 < s.masqueraded_flagged <= s.masqueraded for s in splits)
+    assert summary(splits)['masquerade_tpr'] > 0

@@ -192,22 +192,23 @@ def test_readme_table_is_the_commands_output(table: dict[tuple[str, str], LogEva
         assert line in readme, line
 
 
-# `simdat ids crossval ../shared/data/road --inject 200`: trained on two benign starts, run
-# over the third (training data only, never scored): per held-out start its frames, per rule
-# (false positives, false alert events), and how many of 200 replayed frames inserted into it
-# were flagged. The honest proxy for captures this repository lacks.
+# `simdat ids crossval ../shared/data/road --inject 200 --masquerade 20`: trained on two
+# benign starts, run over the third (training data only, never scored): per held-out start
+# its frames, per rule (false positives, false alert events), how many of 200 replayed frames
+# inserted into it were flagged, and (frames moved, flagged, episodes with an alert) of 20
+# masqueraded ids. The honest proxy for captures this repository lacks.
 CROSSVAL = {
     'correlated_signal_attack_1': (20592, {
         'periodicity': (148, 9), 'range': (0, 0), 'burst': (0, 0), 'kinematic': (0, 0),
-        'overall': (148, 9)}, 171),
+        'overall': (148, 9)}, 171, (565, 298, 19)),
     'fuzzing_attack_1': (10376, {
         'periodicity': (2, 1), 'range': (0, 0), 'burst': (0, 0), 'kinematic': (0, 0),
-        'overall': (2, 1)}, 175),
+        'overall': (2, 1)}, 175, (610, 250, 16)),
     'reverse_light_off_attack_1': (37251, {
         'periodicity': (3, 2), 'range': (104, 2), 'burst': (0, 0), 'kinematic': (19, 1),
-        'overall': (126, 5)}, 156),
+        'overall': (126, 5)}, 156, (695, 199, 14)),
 }
-CROSSVAL_ARGS = ['crossval', str(ROAD), '--inject', '200']
+CROSSVAL_ARGS = ['crossval', str(ROAD), '--inject', '200', '--masquerade', '20']
 
 
 def test_crossval_on_the_benign_starts_is_pinned(capsys) -> None:  # type: ignore[no-untyped-def]
@@ -215,17 +216,19 @@ def test_crossval_on_the_benign_starts_is_pinned(capsys) -> None:  # type: ignor
     doc = json.loads(capsys.readouterr().out)
     got = {Path(s['held_out']).stem: (s['frames'], {
         rule: (s['false_positives'][rule], s['false_events'][rule])
-        for rule in s['false_positives']}, s['injected_flagged']) for s in doc['splits']}
+        for rule in s['false_positives']}, s['injected_flagged'],
+        (s['masqueraded'], s['masqueraded_flagged'], s['episodes_flagged']))
+        for s in doc['splits']}
     assert got == CROSSVAL
-    assert all(s['injected'] == 200 for s in doc['splits'])
+    assert all(s['injected'] == 200 and s['episodes'] == 20 for s in doc['splits'])
     assert doc['total']['false_events'] == sum(v[1]['overall'][1] for v in CROSSVAL.values())
 
 
 def test_readme_crossval_block_is_the_commands_output(capsys) -> None:  # type: ignore[no-untyped-def]
     assert ids_main(CROSSVAL_ARGS) == 0
     lines = [line for line in capsys.readouterr().out.splitlines()
-             if line.startswith(('|', 'all splits', 'injected'))]
+             if line.startswith(('|', 'all splits', 'injected', 'masqueraded'))]
     readme = (Path(__file__).resolve().parents[4] / 'README.md').read_text().splitlines()
-    assert len(lines) == 7
+    assert len(lines) == 8
     for line in lines:
         assert line in readme, line

@@ -8,7 +8,8 @@ positives and false alert events per rule, each false event, and all splits toge
 ``--fit KEY=VALUE`` overrides a key of the profile's ``fit:`` section, so a candidate setting
 is compared on training data only; ``--inject N`` also inserts N replayed frames into each
 left-out start and prints the share flagged (the detection side: false alarms alone favour
-any wider threshold). Run: ``simdat ids crossval ../shared/data/road``.
+any wider threshold), ``--masquerade N`` moves N ids' frames of a 1 s window by a third of
+their period. Run: ``simdat ids crossval ../shared/data/road``.
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
                         help='override a fit: key of the profile (YAML value), repeatable')
     parser.add_argument('--inject', type=int, default=0, metavar='N',
                         help='replayed frames inserted per left-out start (injection TPR)')
+    parser.add_argument('--masquerade', type=int, default=0, metavar='N',
+                        help='ids per left-out start whose frames of a 1 s window move by a '
+                             'third of their period (masquerade TPR)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the insertions')
     parser.add_argument('--json', action='store_true', help='one JSON document')
     add_debug_alias(parser)
@@ -85,9 +89,10 @@ def run(args: argparse.Namespace) -> int:
     profile = with_fit(load_profile(args.profile), args.fit)
     segments = [benign_start(p, labels if args.train_until is None else None,
                              args.train_until) for p in inputs]
-    if args.inject < 0:
-        raise InputError(f'--inject: must be >= 0, got {args.inject}')
-    splits = leave_one_out(segments, profile, args.inject, args.seed)
+    if args.inject < 0 or args.masquerade < 0:
+        raise InputError(f'--inject and --masquerade: must be >= 0, got {args.inject} and '
+                         f'{args.masquerade}')
+    splits = leave_one_out(segments, profile, args.inject, args.seed, args.masquerade)
     total = summary(splits)
     if args.json:
         print(json.dumps({'profile': args.profile, 'fit': profile.fit.__dict__,
@@ -110,6 +115,12 @@ def run(args: argparse.Namespace) -> int:
                         for s in splits)
         print(f'injected replays flagged: {total["injected_flagged"]}/{total["injected"]} '
               f'(TPR {total["injection_tpr"]:.4f}; {per})')
+    if args.masquerade:
+        per = ', '.join(f'{Path(s.held_out).stem} {s.masqueraded_flagged}/{s.masqueraded}'
+                        for s in splits)
+        print(f'masqueraded frames flagged: {total["masqueraded_flagged"]}/'
+              f'{total["masqueraded"]} (TPR {total["masquerade_tpr"]:.4f}; {per}); episodes '
+              f'with an alert {total["episodes_flagged"]}/{total["episodes"]}')
     for s in splits:
         for e in s.events:
             print(f'  {Path(s.held_out).stem} {e.start_s:8.3f} s +{e.duration_s:.3f} s '

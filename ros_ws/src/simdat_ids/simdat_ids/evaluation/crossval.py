@@ -11,9 +11,15 @@ False alarms alone would favour any wider threshold, so ``inject`` adds the othe
 many frames are inserted into a copy of the left-out segment, each a copy of the previous
 frame of an id the segment sends at least ``MIN_INJECT_FRAMES`` times (same id, DLC and
 payload: a replayed value that only its timing gives away), at a uniformly random time; the
-share of them any rule flags is the split's injection TPR. The insertions come from a
-``numpy.random.Generator`` seeded by ``seed`` and the split's number, so the figures are
-reproducible; false positives and events are always counted on the unaltered segment.
+share of them any rule flags is the split's injection TPR. The insertions (and the
+masquerades below) come from ``numpy.random.Generator`` streams seeded by ``seed`` and the
+split's number, so the figures are reproducible; false positives and events are always
+counted on the unaltered segment.
+Replays show up as a second frame in a slot; ``masquerade`` measures the other timing case:
+that many ids (sending at most every ``MASQUERADE_MAX_PERIOD_S``) each have their frames of
+one ``MASQUERADE_S`` window moved by a third of their period (the ECU silenced, another
+sender on another phase, the same payloads); the split reports how many of those frames are
+flagged and in how many episodes at least one is.
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ from simdat_ids.detection.training import Segment, calibrate_segments
 from simdat_ids.errors import InputError
 
 MIN_INJECT_FRAMES = 20  # an id injected into is one the segment sends this often (periodic)
+MASQUERADE_S = 1.0  # window of one masquerade episode [s]
+MASQUERADE_MAX_PERIOD_S = 0.2  # masqueraded ids send at least 5 frames in the window
 
 
 @dataclass(frozen=True)
@@ -62,6 +70,10 @@ class Split:
     events: tuple[FalseEvent, ...]
     injected: int = 0
     injected_flagged: int = 0
+    masqueraded: int = 0  # frames moved
+    masqueraded_flagged: int = 0
+    episodes: int = 0
+    episodes_flagged: int = 0
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -69,7 +81,9 @@ class Split:
                 'frames': self.frames, 'minutes': self.minutes,
                 'false_positives': self.false_positives, 'false_events': self.false_events,
                 'events': [e.__dict__ for e in self.events], 'injected': self.injected,
-                'injected_flagged': self.injected_flagged}
+                'injected_flagged': self.injected_flagged, 'masqueraded': self.masqueraded,
+                'masqueraded_flagged': self.masqueraded_flagged, 'episodes': self.episodes,
+                'episodes_flagged': self.episodes_flagged}
 
 
 def _events(col: AlertColumns, seg: Segment, gap_s: float) -> list[FalseEvent]:
@@ -114,10 +128,52 @@ def with_injections(batch: FrameBatch, count: int, rng: np.random.Generator
     return both.take(order), mask[order]
 
 
+def with_masquerades(batch: FrameBatch, count: int, rng: np.random.Generator
+                     ) -> tuple[FrameBatch, np.ndarray, list[np.ndarray]]:
+    """``batch`` with ``count`` ids masqueraded (module doc): the batch in time order, the
+    mask of the moved frames and, per episode, their rows."""
+    ids, n = np.unique(batch.key, return_counts=True)
+    span_s = (int(batch.time_ns[-1]) - int(batch.time_ns[0])) * 1e-9 if len(batch) else 0.0
+    fit = []
+    for key, frames in zip(ids.tolist(), n.tolist(), strict=True):
+        rows = batch.rows_of_key(key)
+        if frames >= MIN_INJECT_FRAMES:
+            period_s = float(np.median(np.diff(batch.time_ns[rows]))) * 1e-9
+            if 0 < period_s <= MASQUERADE_MAX_PERIOD_S:
+                fit.append((key, period_s))
+    if count <= 0 or not fit or span_s <= MASQUERADE_S:
+        return batch, np.zeros(len(batch), bool), []
+    pick = rng.choice(len(fit), size=min(count, len(fit)), replace=False)
+    time_ns = batch.time_ns.copy()
+    moved = np.zeros(len(batch), bool)
+    episodes = []
+    for k in sorted(pick.tolist()):
+        key, period_s = fit[k]
+        start = int(batch.time_ns[0]) + round(rng.uniform(0, span_s - MASQUERADE_S) * 1e9)
+        rows = batch.rows_of_key(key)
+        rows = rows[(time_ns[rows] >= start) & (time_ns[rows] < start + MASQUERADE_S * 1e9)]
+        time_ns[rows] += round(period_s / 3 * 1e9)
+        moved[rows] = True
+        episodes.append(rows)
+    order = np.argsort(time_ns, kind='stable')
+    where = np.empty(len(batch), np.int64)
+    where[order] = np.arange(len(batch))
+    out = FrameBatch(time_ns[order], batch.arbitration_id[order], batch.dlc[order],
+                     batch.data[order], batch.is_extended[order])
+    return out, moved[order], [where[r] for r in episodes]
+
+
+def _flagged(profile: Profile, model: Any, batch: FrameBatch) -> np.ndarray:
+    hit = np.zeros(len(batch), bool)
+    for col in Detector(profile, model).detect_columns(batch):
+        hit[col.frame_index] = True
+    return hit
+
+
 def leave_one_out(segments: Sequence[Segment], profile: Profile, inject: int = 0,
-                  seed: int = 0) -> list[Split]:
+                  seed: int = 0, masquerade: int = 0) -> list[Split]:
     """One split per segment: trained on the others, run over it (module doc); ``inject``
-    replayed frames per split measure the injection TPR."""
+    replayed frames and ``masquerade`` masqueraded ids per split measure detection."""
     if len(segments) < 2:
         raise InputError(f'leave-one-capture-out needs at least 2 captures, got '
                          f'{len(segments)}')
@@ -149,26 +205,36 @@ def leave_one_out(segments: Sequence[Segment], profile: Profile, inject: int = 0
         rng = np.random.Generator(np.random.PCG64([seed, i]))
         attacked, mask = with_injections(seg.frames, inject, rng)
         if mask.any():
-            hit_a = np.zeros(len(attacked), bool)
-            for col in Detector(profile, model).detect_columns(attacked):
-                hit_a[col.frame_index] = True
-            flagged_injections = int((hit_a & mask).sum())
+            flagged_injections = int((_flagged(profile, model, attacked) & mask).sum())
+        moved_batch, moved, episodes = with_masquerades(
+            seg.frames, masquerade, np.random.Generator(np.random.PCG64([seed, i, 1])))
+        hit_m = _flagged(profile, model, moved_batch) if moved.any() else moved
         out.append(Split(seg.source, tuple(s.source for s in rest), n, span_s / 60, fp, fe,
-                         tuple(events), int(mask.sum()), flagged_injections))
+                         tuple(events), int(mask.sum()), flagged_injections,
+                         int(moved.sum()), int((hit_m & moved).sum()), len(episodes),
+                         sum(int(hit_m[r].any()) for r in episodes)))
     return out
 
 
 def summary(splits: Sequence[Split]) -> dict[str, Any]:
     """All splits together: frames, minutes, FP, FPR, false events and events per 10 min,
-    injected frames, how many were flagged and their share (NaN without injections)."""
+    injected frames, how many were flagged and their share (NaN without injections), the
+    same for masqueraded frames, and masquerade episodes with a flagged frame."""
     frames = sum(s.frames for s in splits)
     minutes = sum(s.minutes for s in splits)
     fp = sum(s.false_positives['overall'] for s in splits)
     fe = sum(s.false_events['overall'] for s in splits)
     injected = sum(s.injected for s in splits)
     caught = sum(s.injected_flagged for s in splits)
+    moved = sum(s.masqueraded for s in splits)
+    moved_caught = sum(s.masqueraded_flagged for s in splits)
+    episodes = sum(s.episodes for s in splits)
+    episodes_caught = sum(s.episodes_flagged for s in splits)
     return {'frames': frames, 'minutes': minutes, 'false_positives': fp,
             'fpr': fp / frames if frames else float('nan'), 'false_events': fe,
             'false_events_per_10_min': fe / minutes * 10 if minutes > 0 else float('nan'),
             'injected': injected, 'injected_flagged': caught,
-            'injection_tpr': caught / injected if injected else float('nan')}
+            'injection_tpr': caught / injected if injected else float('nan'),
+            'masqueraded': moved, 'masqueraded_flagged': moved_caught,
+            'masquerade_tpr': moved_caught / moved if moved else float('nan'),
+            'episodes': episodes, 'episodes_flagged': episodes_caught}
