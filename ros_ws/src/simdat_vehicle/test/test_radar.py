@@ -103,3 +103,33 @@ def test_truth_from_world_geometry():
     assert target.range_m == pytest.approx(25.0) and target.range_rate_mps == pytest.approx(-5.0)
     assert target.azimuth_rad == 0.0
     assert math.isfinite(target.rcs_dbsm)
+
+
+
+def test_step_detections_carry_sinr_db_and_draw_against_detection_probability():
+    """step's per-tick hoisted terms give exactly sinr_db's SNR, and a target is detected
+    exactly when its draw is below detection_probability (the same floats, bit for bit)."""
+    import dataclasses
+
+    params = dataclasses.replace(radar.RadarParams(), ghost_on_probability=0.0,
+                                 ghost_on_probability_per_mm_h=0.0)
+    truths = tuple(radar.RadarTruth(r, 0.0, 0.0) for r in np.linspace(5.0, 240.0, 40))
+    for rain in (0.0, 4.0, 50.0):
+        state = radar.initial_state(params)
+        rng = np.random.Generator(np.random.PCG64(11))
+        for _ in range(50):
+            twin = np.random.Generator(np.random.PCG64(0))
+            twin.bit_generator.state = rng.bit_generator.state
+            twin.standard_normal()
+            twin.random(4)
+            twin.standard_normal((len(truths), 3))
+            draws = twin.random(len(truths))
+            state, detections, _, clutter = radar.step(params, state, truths, rain, rng)
+            gamma = radar.rain_specific_attenuation_db_per_km(params, rain)
+            expected = []
+            for truth, u in zip(truths, draws, strict=True):
+                sinr = radar.sinr_db(params, truth.range_m, truth.rcs_dbsm, gamma, clutter)
+                if (params.min_range_m <= truth.range_m <= params.max_range_m
+                        and u < radar.detection_probability(params, sinr)):
+                    expected.append(sinr)
+            assert sorted(d.snr_db for d in detections) == sorted(expected)

@@ -232,12 +232,19 @@ def step(
     detections: list[RadarTarget] = []
     noise: list[list[float]] = rng.standard_normal((len(truth_targets), 3)).tolist()
     draws: list[float] = rng.random(len(truth_targets)).tolist()
+    # sinr_db's and detection_probability's terms that do not depend on the target, once per
+    # tick (the same expressions: the same floats).
+    snr_constant = _snr_constant_db(params)
+    interference = 10.0 * math.log10(1.0 + 10.0 ** (clutter / 10.0))
+    pfa = params.false_alarm_probability
     for index, target in enumerate(truth_targets):
         if not (params.min_range_m <= target.range_m <= params.max_range_m
                 and abs(target.azimuth_rad) <= params.half_fov_rad):
             continue
-        sinr = sinr_db(params, target.range_m, target.rcs_dbsm, gamma, clutter)
-        if draws[index] < detection_probability(params, sinr):
+        range_m = target.range_m
+        sinr = (snr_constant + target.rcs_dbsm - 40.0 * math.log10(range_m)
+                - 2.0 * gamma * range_m / 1000.0) - interference
+        if draws[index] < pfa ** (1.0 / (1.0 + 10.0 ** (sinr / 10.0))):
             detections.append(RadarTarget(
                 range_m=target.range_m + params.range_noise_m * noise[index][0],
                 range_rate_mps=target.range_rate_mps
