@@ -34,7 +34,7 @@ engine speed, excited in proportion to the engine-torque step the shift causes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from simdat_vehicle.powertrain import engine_map as em
 from simdat_vehicle.vehicle_params import TransmissionParams
@@ -114,19 +114,24 @@ def gear_costs(
     best_effort_margin = -math.inf
     lug_wheel_speed = (wheel_speed_radps if lugging_wheel_speed_radps is None
                        else min(wheel_speed_radps, lugging_wheel_speed_radps))
+    # Per-call constants read once (properties and model fields; the same values).
+    min_speed, upshift_margin = params.min_engine_speed_radps, cost.upshift_speed_margin_radps
+    max_speed, idle_speed = emap.max_speed_radps, emap.idle_speed_radps
+    efficiency, reserve = params.efficiency, params.torque_reserve_fraction
     for gear in range(1, params.gear_count + 1):
         ratio = params.overall_ratio(gear)
         speed = wheel_speed_radps * ratio
-        floor = params.min_engine_speed_radps + (
-            cost.upshift_speed_margin_radps if gear > current_gear else 0.0)
-        if speed > emap.max_speed_radps or (gear > 1 and lug_wheel_speed * ratio < floor):
+        floor = min_speed + (upshift_margin if gear > current_gear else 0.0)
+        if speed > max_speed or (gear > 1 and lug_wheel_speed * ratio < floor):
             fuel.append(math.inf)
             continue
-        engine_speed = max(speed, emap.idle_speed_radps)
-        demand = engine_torque_in_gear_nm(params, gear, wheel_torque_nm)
+        engine_speed = max(speed, idle_speed)
+        # engine_torque_in_gear_nm, inlined
+        demand = (wheel_torque_nm / (ratio * efficiency) if wheel_torque_nm >= 0.0
+                  else wheel_torque_nm * efficiency / ratio)
         available = em.full_load_torque_nm(emap, engine_speed)
-        if demand > params.torque_reserve_fraction * available:
-            margin = available * params.overall_ratio(gear) - wheel_torque_nm
+        if demand > reserve * available:
+            margin = available * ratio - wheel_torque_nm
             if margin > best_effort_margin:
                 best_effort_gear, best_effort_margin = gear, margin
             fuel.append(math.inf)
@@ -277,25 +282,30 @@ def advance(
     sets the shuffle amplitude when the shift completes. The candidate fields are the
     governor's (see govern); ``kick_down`` marks a shift that starts now as forced down.
     """
+    # The constructor with every field rather than dataclasses.replace (4x its cost, per tick).
     time_since = state.time_since_shift_s + dt_s
     shock_elapsed = state.shock_elapsed_s + dt_s
     if state.shift_in_progress:
         elapsed = state.shift_elapsed_s + dt_s
         if elapsed >= params.shift_duration_s:
-            return replace(state, gear=state.target_gear, shift_elapsed_s=-1.0,
-                           time_since_shift_s=0.0, shock_elapsed_s=0.0,
-                           shift_count=state.shift_count + 1)
-        return replace(state, shift_elapsed_s=elapsed, time_since_shift_s=time_since,
-                       shock_elapsed_s=shock_elapsed)
+            return TransmissionState(
+                state.target_gear, state.target_gear, state.shift_from_gear, -1.0, 0.0, 0.0,
+                state.shock_torque_amplitude_nm, state.shift_count + 1, state.previous_gear,
+                state.candidate_gear, state.candidate_elapsed_s, state.kick_down)
+        return TransmissionState(
+            state.gear, state.target_gear, state.shift_from_gear, elapsed, time_since,
+            shock_elapsed, state.shock_torque_amplitude_nm, state.shift_count,
+            state.previous_gear, state.candidate_gear, state.candidate_elapsed_s,
+            state.kick_down)
     if desired_gear != state.gear:
-        return replace(
-            state, target_gear=desired_gear, shift_from_gear=state.gear, shift_elapsed_s=0.0,
-            time_since_shift_s=time_since, shock_elapsed_s=shock_elapsed,
-            shock_torque_amplitude_nm=params.shock_amplitude_fraction * abs(torque_step_nm),
-            previous_gear=state.gear, candidate_gear=0, candidate_elapsed_s=0.0,
-            kick_down=kick_down)
-    return replace(state, time_since_shift_s=time_since, shock_elapsed_s=shock_elapsed,
-                   candidate_gear=candidate_gear, candidate_elapsed_s=candidate_elapsed_s)
+        return TransmissionState(
+            state.gear, desired_gear, state.gear, 0.0, time_since, shock_elapsed,
+            params.shock_amplitude_fraction * abs(torque_step_nm), state.shift_count,
+            state.gear, 0, 0.0, kick_down)
+    return TransmissionState(
+        state.gear, state.target_gear, state.shift_from_gear, state.shift_elapsed_s,
+        time_since, shock_elapsed, state.shock_torque_amplitude_nm, state.shift_count,
+        state.previous_gear, candidate_gear, candidate_elapsed_s, state.kick_down)
 
 
 def shift_profile(params: TransmissionParams, state: TransmissionState) -> tuple[float, float]:
