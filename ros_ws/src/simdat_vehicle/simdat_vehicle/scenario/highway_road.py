@@ -52,17 +52,19 @@ class FastRoad(Road):
     """A highway-env Road whose neighbour search and collision pre-check are vectorised."""
 
     _gathered: tuple[list[Any], np.ndarray, np.ndarray, dict[int, int]] | None = None
+    _on_lane: dict[Any, list[tuple[float, int]]] | None = None
 
     def act(self) -> None:
-        """Every vehicle decides; positions are fixed meanwhile, so they are gathered once."""
+        """Every vehicle decides; positions are fixed meanwhile, so they are gathered once,
+        and each lane's occupants are found once (on its first query)."""
         if len(self.vehicles) + len(self.objects) < VECTORISE_FROM:
             super().act()
             return
-        self._gathered = self._gather()
+        self._gathered, self._on_lane = self._gather(), {}
         try:
             super().act()
         finally:
-            self._gathered = None
+            self._gathered = self._on_lane = None
 
     def _gather(self) -> tuple[list[Any], np.ndarray, np.ndarray, dict[int, int]]:
         """Vehicles then objects, their positions, which are not Landmarks, index by id."""
@@ -70,6 +72,23 @@ class FastRoad(Road):
         positions = np.array([v.position for v in movers], dtype=float).reshape(-1, 2)
         searchable = np.array([not isinstance(v, Landmark) for v in movers], dtype=bool)
         return movers, positions, searchable, {id(v): i for i, v in enumerate(movers)}
+
+    def _occupants(self, lane: StraightLane, positions: np.ndarray,
+                   searchable: np.ndarray) -> list[tuple[float, int]]:
+        """(s along ``lane`` [m], mover index) of every searchable mover on it, in mover order.
+
+        ``AbstractLane.on_lane`` with margin=1 (a StraightLane's width is constant).
+        """
+        start, direction, lateral_dir = lane.start, lane.direction, lane.direction_lateral
+        delta_x = positions[:, 0] - start[0]
+        delta_y = positions[:, 1] - start[1]
+        s_v = delta_x * direction[0] + delta_y * direction[1]
+        lat_v = delta_x * lateral_dir[0] + delta_y * lateral_dir[1]
+        on = ((np.abs(lat_v) <= lane.width / 2 + 1)
+              & (-lane.VEHICLE_LENGTH <= s_v) & (s_v < lane.length + lane.VEHICLE_LENGTH)
+              & searchable)
+        where = np.flatnonzero(on)
+        return list(zip(s_v[where].tolist(), where.tolist(), strict=True))
 
     def neighbour_vehicles(self, vehicle: Any, lane_index: Any = None) -> tuple[Any, Any]:
         """The preceding and following vehicles of ``vehicle`` on ``lane_index`` (its own lane
@@ -81,31 +100,29 @@ class FastRoad(Road):
         if (self.neighbour_vehicles_connected_lanes or type(lane) is not StraightLane
                 or len(self.vehicles) + len(self.objects) < VECTORISE_FROM):
             return super().neighbour_vehicles(vehicle, lane_index)
-        movers, positions, searchable, index = (
-            self._gathered if self._gathered is not None else self._gather())
+        on_lane = self._on_lane
+        if on_lane is not None and self._gathered is not None:
+            movers, positions, searchable, index = self._gathered
+            occupants = on_lane.get(lane_index)
+            if occupants is None:
+                occupants = on_lane[lane_index] = self._occupants(lane, positions, searchable)
+        else:
+            movers, positions, searchable, index = self._gather()
+            occupants = self._occupants(lane, positions, searchable)
         s = lane.local_coordinates(vehicle.position)[0]
-        start, direction, lateral_dir = lane.start, lane.direction, lane.direction_lateral
-        delta_x = positions[:, 0] - start[0]
-        delta_y = positions[:, 1] - start[1]
-        s_v = delta_x * direction[0] + delta_y * direction[1]
-        lat_v = delta_x * lateral_dir[0] + delta_y * lateral_dir[1]
-        # AbstractLane.on_lane with margin=1 (a StraightLane's width is constant)
-        on = ((np.abs(lat_v) <= lane.width / 2 + 1)
-              & (-lane.VEHICLE_LENGTH <= s_v) & (s_v < lane.length + lane.VEHICLE_LENGTH)
-              & searchable)
-        own = index.get(id(vehicle))
-        if own is not None:
-            on[own] = False
-        v_front = v_rear = None
-        ahead = np.flatnonzero(on & (s_v >= s))
-        if ahead.size:
-            values = s_v[ahead]
-            v_front = movers[int(ahead[np.flatnonzero(values == values.min())[-1]])]
-        behind = np.flatnonzero(on & (s_v < s))
-        if behind.size:
-            values = s_v[behind]
-            v_rear = movers[int(behind[np.flatnonzero(values == values.max())[0]])]
-        return v_front, v_rear
+        own = index.get(id(vehicle), -1)
+        # Road.neighbour_vehicles' own scan and tie rules (the last of equal fronts, the first
+        # of equal rears), over the lane's occupants only: their s were computed once
+        s_front = s_rear = None
+        front = rear = -1
+        for s_v, i in occupants:
+            if i == own:
+                continue
+            if s <= s_v and (s_front is None or s_v <= s_front):
+                s_front, front = s_v, i
+            if s_v < s and (s_rear is None or s_v > s_rear):
+                s_rear, rear = s_v, i
+        return (movers[front] if front >= 0 else None), (movers[rear] if rear >= 0 else None)
 
     def step(self, dt: float) -> None:
         """Road.step: every vehicle moves, then the collisions of every pair, in pair order."""
