@@ -25,6 +25,7 @@ write/read, the wake-ups and the executor. Prints figures only.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -67,6 +68,7 @@ class _Recording(InProcessTransport):
 
 
 def _cpu_us(work: Callable[[], None], ticks: int) -> float:
+    gc.collect()   # a collection of the set-up's garbage inside one piece is not its cost
     start = time.process_time()
     work()
     return 1e6 * (time.process_time() - start) / max(1, ticks)

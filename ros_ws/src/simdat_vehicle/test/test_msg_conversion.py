@@ -1,4 +1,5 @@
-"""The written-out converters of the step path give what the reflective ones give."""
+"""The generated and written-out converters of the step path give what the reflective ones
+give."""
 
 from __future__ import annotations
 
@@ -10,12 +11,14 @@ from hypothesis import strategies as st
 from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import WorldState as WorldStateMsg
 from simdat_vehicle.can.frame import CanFrame
+from simdat_vehicle.protocol.conversion import to_dataclass_reflective
 from simdat_vehicle.protocol.world import Actor, WorldState
 from simdat_vehicle.ros.msg_conversion import (
     frame_from_msg,
     frame_to_msg,
     from_msg,
     to_msg,
+    to_msg_reflective,
     world_from_msg,
     world_to_msg,
 )
@@ -43,17 +46,20 @@ def _same(a: object, b: object) -> bool:
 @settings(deadline=None)  # no timing in tests: a loaded machine is slow
 @given(FRAMES)
 def test_frames_convert_as_the_reflective_path(frame: CanFrame) -> None:
-    fast, slow = frame_to_msg(frame), to_msg(frame, CanFrameMsg)
-    assert fast == slow
+    fast, slow = frame_to_msg(frame), to_msg_reflective(frame, CanFrameMsg)
+    assert fast == slow == to_msg(frame, CanFrameMsg)
     assert frame_from_msg(fast) == from_msg(slow, CanFrame) == frame
+    assert to_dataclass_reflective(slow, CanFrame) == frame
 
 
 @settings(deadline=None)  # no timing in tests: a loaded machine is slow
 @given(WORLDS, st.integers(0, 2 ** 62))
 def test_worlds_convert_as_the_reflective_path(world: WorldState, stamp_ns: int) -> None:
-    fast, slow = world_to_msg(world, stamp_ns), to_msg(world, WorldStateMsg, stamp_ns)
+    fast, slow = world_to_msg(world, stamp_ns), to_msg_reflective(world, WorldStateMsg, stamp_ns)
     assert _same(fast, slow)
+    assert _same(fast, to_msg(world, WorldStateMsg, stamp_ns))
     back = world_from_msg(fast)
     assert _same(back, from_msg(slow, WorldState))
+    assert _same(back, to_dataclass_reflective(slow, WorldState))
     assert _same(back, world)
     assert math.isnan(back.lead_range_m) == math.isnan(world.lead_range_m)

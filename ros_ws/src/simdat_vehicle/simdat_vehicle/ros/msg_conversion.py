@@ -1,13 +1,18 @@
 """Generic conversion between the core dataclasses and the generated simdat_msgs classes.
 
 Core dataclasses mirror their messages field by field (a ``header`` is derived from the tick
-stamp), so one reflective converter per type pair serves every node and the supervisor. The
-per-pair plan is built once and cached: the hot path is a flat loop of setattr calls.
+stamp), so one converter per type pair serves every node and the supervisor. ``to_msg`` runs a
+function generated once per (dataclass, message type) pair: one constructor call with every
+field as a keyword (each generated property setter runs once, not after a default too), nested
+and sequence fields through their own generated functions. ``to_msg_reflective`` walks the
+field plan and is the reference the generated path is tested against.
 """
 
 from __future__ import annotations
 
+import array
 import importlib
+import sys
 import typing
 from functools import lru_cache
 from typing import Any, Callable
@@ -15,11 +20,10 @@ from typing import Any, Callable
 from builtin_interfaces.msg import Time
 from std_msgs.msg import Header
 
-from simdat_msgs.msg import Actor as ActorMsg
 from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import WorldState as WorldStateMsg
 from simdat_vehicle.can.frame import CanFrame
-from simdat_vehicle.protocol.conversion import to_dataclass
+from simdat_vehicle.protocol.conversion import to_dataclass_converter
 from simdat_vehicle.protocol.world import Actor, WorldState
 
 NS_PER_S = 1_000_000_000
@@ -70,7 +74,112 @@ def _to_plan(dc_type: type, msg_type: type) -> tuple[tuple[str, str, Any], ...]:
 
 
 def to_msg(obj: Any, msg_type: type, stamp_ns: int = 0) -> Any:
-    """Build a message of ``msg_type`` from a core dataclass instance."""
+    """Build a message of ``msg_type`` from a core dataclass instance (header stamped
+    ``stamp_ns`` [ns])."""
+    return to_msg_converter(type(obj), msg_type)(obj, stamp_ns)
+
+
+_TO_MSG: dict[tuple[type, type], Callable[[Any, int], Any]] = {}
+
+
+def to_msg_converter(dc_type: type, msg_type: type) -> Callable[[Any, int], Any]:
+    """The generated ``convert(obj, stamp_ns) -> msg_type`` of a (dataclass, message) pair,
+    built on first use; its source is in its docstring."""
+    key = (dc_type, msg_type)
+    convert = _TO_MSG.get(key)
+    if convert is None:
+        convert = _TO_MSG[key] = _compile_to_msg(dc_type, msg_type)
+    return convert
+
+
+def slot_setters(msg_type: type) -> dict[str, Callable[[Any, Any], None]] | None:
+    """The slot setters of a generated message class, by slot name; None if the class is not
+    laid out as rosidl_generator_py lays it out (one ``_<field>`` slot per field and
+    ``_check_fields``) or if ROS_PYTHON_CHECK_FIELDS=1 asks its setters to check values."""
+    fields = msg_type.get_fields_and_field_types()  # type: ignore[attr-defined]
+    slots = set(getattr(msg_type, '__slots__', ()))
+    if slots != {f'_{name}' for name in fields} | {'_check_fields'}:
+        return None
+    if getattr(sys.modules[msg_type.__module__], 'ros_python_check_fields', '') == '1':
+        return None
+    return {name: getattr(msg_type, name).__set__ for name in sorted(slots)}
+
+
+_HEADER_SLOTS, _TIME_SLOTS = slot_setters(Header), slot_setters(Time)
+
+
+def _header(stamp_ns: int) -> Any:
+    """std_msgs/Header of a tick: ``stamp_ns`` [ns], frame 'map'."""
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id='map')
+
+
+def _fast_header() -> Callable[[int], Any]:
+    if _HEADER_SLOTS is None or _TIME_SLOTS is None:
+        return _header
+    new = object.__new__
+    header_check, header_stamp, header_frame = (
+        _HEADER_SLOTS[k] for k in ('_check_fields', '_stamp', '_frame_id'))
+    time_check, time_sec, time_nanosec = (
+        _TIME_SLOTS[k] for k in ('_check_fields', '_sec', '_nanosec'))
+
+    def header(stamp_ns: int) -> Any:
+        """std_msgs/Header of a tick: ``stamp_ns`` [ns], frame 'map' (slots set directly)."""
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        stamp = new(Time)
+        time_check(stamp, False)
+        time_sec(stamp, sec)
+        time_nanosec(stamp, nanosec)
+        msg = new(Header)
+        header_check(msg, False)
+        header_stamp(msg, stamp)
+        header_frame(msg, 'map')
+        return msg
+    return header
+
+
+_HEADER = _fast_header()
+
+
+def _compile_to_msg(dc_type: type, msg_type: type) -> Callable[[Any, int], Any]:
+    """One function per pair: the message is made without ``__init__`` and each field goes
+    straight into its slot (the property setters only check types, and only with
+    ROS_PYTHON_CHECK_FIELDS=1); a class laid out otherwise takes the reflective path."""
+    setters = slot_setters(msg_type)
+    if setters is None:
+        def reflective(obj: Any, stamp_ns: int) -> Any:
+            return to_msg_reflective(obj, msg_type, stamp_ns)
+        return reflective
+    types = msg_type.get_fields_and_field_types()  # type: ignore[attr-defined]
+    consts: dict[str, Any] = {'_msg': msg_type, '_new': object.__new__, '_header': _HEADER,
+                              '_array': array.array, '_check': setters['_check_fields']}
+    lines = ['m = _new(_msg)', '_check(m, False)']
+    for name, kind, extra in _to_plan(dc_type, msg_type):
+        value = f'obj.{name}'
+        consts[f'_set_{name}'] = setters[f'_{name}']
+        if kind == 'scalar':
+            lines.append(f'_set_{name}(m, {extra.__name__}({value}))')
+        elif kind == 'bytes' and types[name].startswith('sequence<uint8'):
+            lines.append(f"_set_{name}(m, _array('B', bytes({value})))")
+        elif kind == 'bytes':   # a fixed uint8[N] array: the property makes its numpy array
+            lines.append(f'm.{name} = bytes({value})')
+        elif kind == 'header':
+            lines.append(f'_set_{name}(m, _header(stamp_ns))')
+        else:
+            inner = f'_to_{len(consts)}'
+            consts[inner] = to_msg_converter(extra[0], extra[1])
+            lines.append(f'_set_{name}(m, {inner}({value}, stamp_ns))' if kind == 'nested' else
+                         f'_set_{name}(m, [{inner}(item, stamp_ns) for item in {value}])')
+    body = '\n'.join(f'    {line}' for line in [*lines, 'return m'])
+    source = f'def convert(obj, stamp_ns):\n{body}\n'
+    exec(compile(source, f'<to_msg {msg_type.__name__}>', 'exec'), consts)  # noqa: S102
+    convert: Callable[[Any, int], Any] = consts['convert']
+    convert.__doc__ = f'A {msg_type.__name__} message from its dataclass.\n\n{source}'
+    return convert
+
+
+def to_msg_reflective(obj: Any, msg_type: type, stamp_ns: int = 0) -> Any:
+    """``to_msg`` by walking the field plan with setattr (the reference of the generated path)."""
     msg = msg_type()
     for name, kind, extra in _to_plan(type(obj), msg_type):
         if kind == 'scalar':
@@ -81,28 +190,25 @@ def to_msg(obj: Any, msg_type: type, stamp_ns: int = 0) -> Any:
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, NS_PER_S)
             msg.header.frame_id = 'map'
         elif kind == 'nested':
-            setattr(msg, name, to_msg(getattr(obj, name), extra[1], stamp_ns))
+            setattr(msg, name, to_msg_reflective(getattr(obj, name), extra[1], stamp_ns))
         else:
-            setattr(msg, name, [to_msg(item, extra[1], stamp_ns) for item in getattr(obj, name)])
+            setattr(msg, name, [to_msg_reflective(item, extra[1], stamp_ns)
+                                for item in getattr(obj, name)])
     return msg
 
 
 def from_msg(msg: Any, dc_type: type) -> Any:
-    """Build a core dataclass instance of ``dc_type`` from a message."""
-    return to_dataclass(msg, dc_type)
+    """Build a core dataclass instance of ``dc_type`` from a message (generated converter)."""
+    return to_dataclass_converter(dc_type)(msg)
 
 
-# The types of every step request and acknowledgement, written out field by field: the
-# reflective path above costs several times as much per frame, on every tick of every client.
-# tests/test_node_requests.py checks both paths give equal messages and dataclasses.
+# The types of every step request and acknowledgement: the converters are bound once, and the
+# way back is written out field by field (positional, no look-up of the class per frame).
+# simdat_vehicle/test/test_msg_conversion.py checks them against the reflective paths.
 
 def frame_to_msg(frame: CanFrame) -> Any:
-    """simdat_msgs/CanFrame of a core frame (same fields as ``to_msg(frame, CanFrameMsg)``)."""
-    return CanFrameMsg(tick=int(frame.tick), queued_time_ns=int(frame.queued_time_ns),
-                       bus_time_ns=int(frame.bus_time_ns),
-                       arbitration_id=int(frame.arbitration_id),
-                       is_extended_id=bool(frame.is_extended_id), dlc=len(frame.data),
-                       data=bytes(frame.data), sender=str(frame.sender))
+    """simdat_msgs/CanFrame of a core frame (the generated ``to_msg(frame, CanFrameMsg)``)."""
+    return _FRAME_TO_MSG(frame, 0)
 
 
 def frame_from_msg(msg: Any) -> CanFrame:
@@ -113,20 +219,9 @@ def frame_from_msg(msg: Any) -> CanFrame:
 
 
 def world_to_msg(world: WorldState, stamp_ns: int) -> Any:
-    """simdat_msgs/WorldState of a snapshot, stamped ``stamp_ns`` [ns] (as ``to_msg``)."""
-    sec, nanosec = divmod(stamp_ns, NS_PER_S)
-    return WorldStateMsg(
-        header=Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id='map'),
-        tick=int(world.tick), ego_x_m=float(world.ego_x_m),
-        ego_speed_mps=float(world.ego_speed_mps), ego_accel_mps2=float(world.ego_accel_mps2),
-        road_grade_rad=float(world.road_grade_rad), lead_present=bool(world.lead_present),
-        lead_range_m=float(world.lead_range_m),
-        lead_range_rate_mps=float(world.lead_range_rate_mps),
-        rain_mm_h=float(world.rain_mm_h), fog_visibility_m=float(world.fog_visibility_m),
-        actors=[ActorMsg(id=int(a.id), x_m=float(a.x_m), y_m=float(a.y_m),
-                         speed_mps=float(a.speed_mps), heading_rad=float(a.heading_rad),
-                         length_m=float(a.length_m), lane_index=int(a.lane_index))
-                for a in world.actors])
+    """simdat_msgs/WorldState of a snapshot, stamped ``stamp_ns`` [ns] (the generated
+    ``to_msg``)."""
+    return _WORLD_TO_MSG(world, stamp_ns)
 
 
 def world_from_msg(msg: Any) -> WorldState:
@@ -138,3 +233,7 @@ def world_from_msg(msg: Any) -> WorldState:
         tuple(Actor(int(a.id), float(a.x_m), float(a.y_m), float(a.speed_mps),
                     float(a.heading_rad), float(a.length_m), int(a.lane_index))
               for a in msg.actors))
+
+
+_FRAME_TO_MSG = to_msg_converter(CanFrame, CanFrameMsg)
+_WORLD_TO_MSG = to_msg_converter(WorldState, WorldStateMsg)
