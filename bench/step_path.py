@@ -1,6 +1,7 @@
 """Where the CPU of one lockstep step call goes, piece by piece, with the run's real requests.
 
     . tools/env.sh && python bench/step_path.py [--duration 4] [--scenario FILE] [--json]
+        [--classic]
 
 An in-process run of the scenario records every tick's requests and acknowledgements; they are
 then pushed again through each piece of the DDS path on their own, one process, no graph:
@@ -16,6 +17,10 @@ then pushed again through each piece of the DDS path on their own, one process, 
 - ``round trip``: one process with a caller and a server node of that client's step service
   over real DDS: CPU per call (both sides together) with LeanExecutor and with rclpy's
   SingleThreadedExecutor, so the executor's share is measured directly.
+
+The frames travel as the graph sends them to SimDAT-AV's own clients: as the .srv's rx_*/tx_*
+columns (``frame_columns``); ``--classic`` measures the CanFrame[] form (what an outside
+client gets) instead.
 
 Figures are CPU microseconds per tick (``time.process_time``; mean over the run's ticks).
 What bench/lockstep.py's ``cpu ms/tick`` of a process has beyond its pieces here is the DDS
@@ -88,7 +93,7 @@ def _record(scenario: Path, duration_s: float) -> tuple[RunConfig, _Recording]:
     return config, transport
 
 
-def _pieces(config: RunConfig, recorded: _Recording) -> dict[str, Any]:
+def _pieces(config: RunConfig, recorded: _Recording, columns: bool) -> dict[str, Any]:
     specs = client_specs(config.clients)
     ticks = recorded.ticks
     n = len(ticks)
@@ -100,7 +105,7 @@ def _pieces(config: RunConfig, recorded: _Recording) -> dict[str, Any]:
         for requests, _ in ticks:
             cache = RequestCache()
             for spec in specs:
-                fill_request(messages[spec.name], requests[spec.name], cache)
+                fill_request(messages[spec.name], requests[spec.name], cache, columns)
 
     # Messages of every tick, kept, for the pieces after them.
     request_msgs: dict[str, list[Any]] = {s.name: [] for s in specs}
@@ -108,7 +113,8 @@ def _pieces(config: RunConfig, recorded: _Recording) -> dict[str, Any]:
         cache = RequestCache()
         for spec in specs:
             msg = srv[spec.name].Request()
-            request_msgs[spec.name].append(fill_request(msg, requests[spec.name], cache))
+            request_msgs[spec.name].append(fill_request(msg, requests[spec.name], cache,
+                                                        columns))
     request_bytes = {name: [serialize_message(m) for m in msgs]
                      for name, msgs in request_msgs.items()}
     response_msgs: dict[str, list[Any]] = {s.name: [] for s in specs}
@@ -120,7 +126,7 @@ def _pieces(config: RunConfig, recorded: _Recording) -> dict[str, Any]:
                                                .scenario_digest)
             response_msgs[spec.name].append(fill_response(
                 response, results[spec.name], state_types[spec.name],
-                requests[spec.name].time_ns))
+                requests[spec.name].time_ns, columns))
     response_bytes = {name: [serialize_message(m) for m in msgs]
                       for name, msgs in response_msgs.items()}
 
@@ -152,7 +158,8 @@ def _pieces(config: RunConfig, recorded: _Recording) -> dict[str, Any]:
                 core.step(r) for r in converted], n),
             'fill_response': _cpu_us(lambda name=name: [
                 fill_response(srv[name].Response(), results[name], state_types[name],
-                              requests[name].time_ns) for requests, results in ticks], n),
+                              requests[name].time_ns, columns)
+                for requests, results in ticks], n),
             'serialize response': _cpu_us(lambda name=name: [
                 serialize_message(m) for m in response_msgs[name]], n),
             'request bytes': sum(map(len, request_bytes[name])) / n,
@@ -197,10 +204,10 @@ def _round_trip(srv_type: Any, requests: list[Any], make: Callable[..., Executor
 
 
 def measure(scenario: Path = SCENARIO, duration_s: float = 4.0,
-            domain_id: int = 205) -> dict[str, Any]:
+            domain_id: int = 205, columns: bool = True) -> dict[str, Any]:
     """The pieces' CPU us per tick (see the module docstring) as a dict."""
     config, recorded = _record(scenario, duration_s)
-    pieces = _pieces(config, recorded)
+    pieces = _pieces(config, recorded, columns)
     round_trips: dict[str, dict[str, float]] = {}
     for name, msgs in pieces.pop('request_msgs').items():
         srv_type = pieces['srv'][name]
@@ -208,7 +215,8 @@ def measure(scenario: Path = SCENARIO, duration_s: float = 4.0,
             label: _round_trip(srv_type, msgs, make, domain_id)
             for label, make in (('lean', LeanExecutor), ('stock', SingleThreadedExecutor))}
     pieces.pop('srv')
-    return {'scenario': scenario.name, 'duration_s': duration_s, **pieces,
+    return {'scenario': scenario.name, 'duration_s': duration_s,
+            'frames': 'columns' if columns else 'CanFrame[]', **pieces,
             'round_trip_us': round_trips}
 
 
@@ -219,12 +227,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--scenario', type=Path, default=SCENARIO)
     parser.add_argument('--domain-id', type=int, default=205)
     parser.add_argument('--json', action='store_true', help='print one JSON line')
+    parser.add_argument('--classic', action='store_true',
+                        help='frames as CanFrame[] (an outside client) instead of columns')
     args = parser.parse_args(argv)
-    result = measure(args.scenario.resolve(), args.duration, args.domain_id)
+    result = measure(args.scenario.resolve(), args.duration, args.domain_id, not args.classic)
     if args.json:
         print(json.dumps(result))
         return
-    print(f'{result["scenario"]}, {result["ticks"]} ticks; CPU us per tick '
+    print(f'{result["scenario"]}, {result["ticks"]} ticks, frames as {result["frames"]}; '
+          'CPU us per tick '
           f'(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores: a shared '
           'machine inflates every figure)')
     sup = result['supervisor_us']

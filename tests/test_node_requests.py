@@ -148,3 +148,60 @@ def test_a_renamed_client_of_another_scenario_is_refused_at_its_first_ack(
     assert len(errors) == 1 and 'brake: runs scenario digest ' + scenario_digest(
         DEFAULT_SCENARIO_PATH) in errors[0], lines[-20:]
     assert 'tick 0 refused' in brake_log and brake.returncode == 0
+
+
+def test_the_frame_columns_form_answers_as_the_canframe_form(
+        brake_node: subprocess.Popen[str], domain_id: int) -> None:
+    # The .srv's two frame forms (frame_columns): the same request in each gives the same
+    # acknowledgement; a request in both forms at once is refused; the supervisor's
+    # parameter read marks the node as one that takes columns.
+    from simdat_supervisor.ros.transport import RosTransport
+    from simdat_supervisor.run.clients import client_specs
+    from simdat_vehicle.can.frame import CanFrame
+    from simdat_vehicle.ros.msg_conversion import (
+        frame_columns,
+        frame_from_msg,
+        frame_to_msg,
+        frames_from_columns,
+    )
+    digest = scenario_digest(DEFAULT_SCENARIO_PATH)
+    rx = [CanFrame(0x1A0, bytes(range(8)), False, 'powertrain', 0, 100, 900),
+          CanFrame(0x12345, b'\x01', True, 'sensor', 0, 200, 1800),
+          CanFrame(0x7FF, b'', False, '', 0, 300, 2500)]
+    caller = StepCaller(domain_id)
+    try:
+        caller.wait_for_service()
+        names = ('rx_tick', 'rx_queued_time_ns', 'rx_bus_time_ns', 'rx_arbitration_id',
+                 'rx_is_extended_id', 'rx_dlc', 'rx_data', 'rx_sender')
+        columns = dict(zip(names, frame_columns(rx), strict=True))
+        answers: dict[bool, list[Any]] = {False: [], True: []}
+        for use_columns in (False, True):   # tick 0 resets the node: both runs start afresh
+            for tick in range(8):
+                common = {'tick': tick, 'seed': 9, 'scenario_digest': digest,
+                          'tick_period_ns': TICK_NS}
+                answers[use_columns].append(
+                    caller.call(**common, frame_columns=True, **columns) if use_columns else
+                    caller.call(**common, rx_frames=[frame_to_msg(f) for f in rx]))
+        sent = 0
+        for classic, columnar in zip(answers[False], answers[True], strict=True):
+            assert classic.error == columnar.error == ''
+            assert not columnar.tx_frames and not len(classic.tx_tick)
+            assert tuple(map(frame_from_msg, classic.tx_frames)) == frames_from_columns(
+                columnar, 'tx_')
+            assert classic.state == columnar.state
+            sent += len(classic.tx_frames)
+        assert sent > 0   # the brake ECU sends within 8 ticks: the tx columns were compared
+        common = {'tick': 8, 'seed': 9, 'scenario_digest': digest, 'tick_period_ns': TICK_NS}
+        both = caller.call(**common, frame_columns=True, rx_frames=[frame_to_msg(rx[0])],
+                           **columns)
+        assert 'rx_frames is not empty' in both.error
+        unset = caller.call(**common, **columns)
+        assert 'frame_columns is false' in unset.error
+        transport = RosTransport(caller.node, caller.executor, client_specs(['brake']), 60.0,
+                                 'abort')
+        transport.wait_for_services(DEADLINE_S)
+        transport.check_scenarios(digest, timeout_s=DEADLINE_S)
+        assert transport.columnar == {'brake'}
+    finally:
+        caller.close()
+    assert brake_node.poll() is None, 'the node died'

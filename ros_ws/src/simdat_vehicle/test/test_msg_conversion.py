@@ -5,18 +5,26 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rclpy.serialization import deserialize_message, serialize_message
 
 from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import WorldState as WorldStateMsg
+from simdat_msgs.srv import BrakeStep
 from simdat_vehicle.can.frame import CanFrame
+from simdat_vehicle.errors import CodecError
 from simdat_vehicle.protocol.conversion import to_dataclass_reflective
 from simdat_vehicle.protocol.world import Actor, WorldState
 from simdat_vehicle.ros.msg_conversion import (
+    frame_columns,
     frame_from_msg,
     frame_to_msg,
+    frames_from_columns,
     from_msg,
+    has_frame_columns,
+    set_frame_columns,
     to_msg,
     to_msg_reflective,
     world_from_msg,
@@ -63,3 +71,42 @@ def test_worlds_convert_as_the_reflective_path(world: WorldState, stamp_ns: int)
     assert _same(back, to_dataclass_reflective(slow, WorldState))
     assert _same(back, world)
     assert math.isnan(back.lead_range_m) == math.isnan(world.lead_range_m)
+
+
+# CDR strings end at their first NUL, in either frame form; ids of both widths.
+CDR_FRAMES = st.builds(
+    CanFrame, arbitration_id=st.integers(0, 0x7FF), data=st.binary(max_size=8),
+    is_extended_id=st.just(False),
+    sender=st.text(st.characters(blacklist_characters='\x00'), max_size=12),
+    tick=st.integers(0, 2 ** 64 - 1), queued_time_ns=st.integers(-2 ** 63, 2 ** 63 - 1),
+    bus_time_ns=st.integers(-1, 2 ** 62)) | st.builds(
+    CanFrame, arbitration_id=st.integers(0, 0x1FFFFFFF), data=st.binary(max_size=8),
+    is_extended_id=st.just(True))
+
+
+@settings(deadline=None)  # no timing in tests: a loaded machine is slow
+@given(st.lists(CDR_FRAMES, max_size=12))
+def test_frame_columns_round_trip_through_cdr(frames: list[CanFrame]) -> None:
+    # What the step services carry with frame_columns: the columns, serialised and read back
+    # by rclpy as a request and as a response, give the frames again, in order.
+    request, response = BrakeStep.Request(), BrakeStep.Response()
+    set_frame_columns(request, 'rx_', frame_columns(frames))
+    set_frame_columns(response, 'tx_', frame_columns(frames))
+    request = deserialize_message(serialize_message(request), BrakeStep.Request)
+    response = deserialize_message(serialize_message(response), BrakeStep.Response)
+    assert frames_from_columns(request, 'rx_') == tuple(frames)
+    assert frames_from_columns(response, 'tx_') == tuple(frames)
+    assert has_frame_columns(request, 'rx_') == bool(frames)
+
+
+def test_frame_columns_of_unequal_length_are_refused() -> None:
+    request = BrakeStep.Request()
+    set_frame_columns(request, 'rx_', frame_columns([CanFrame(0x10, b'ab'),
+                                                     CanFrame(0x11, b'c')]))
+    request.rx_sender = ['only one']
+    with pytest.raises(CodecError, match='2 ids.*1 senders'):
+        frames_from_columns(request, 'rx_')
+    set_frame_columns(request, 'rx_', frame_columns([CanFrame(0x10, b'ab')]))
+    request.rx_data = b'abc'
+    with pytest.raises(CodecError, match='3 data bytes for dlcs summing to 2'):
+        frames_from_columns(request, 'rx_')

@@ -26,12 +26,16 @@ from simdat_vehicle.protocol.step import (
     check_scenario_digest,
 )
 from simdat_vehicle.ros.msg_conversion import (
+    frame_columns,
     frame_from_msg,
     frame_to_msg,
+    frames_from_columns,
     from_msg,
+    has_frame_columns,
+    set_frame_columns,
     world_to_msg,
 )
-from simdat_vehicle.ros.step_service_node import DIGEST_PARAM
+from simdat_vehicle.ros.step_service_node import COLUMNS_PARAM, DIGEST_PARAM
 
 STALL_POLICIES = ('wait', 'abort')
 _SPIN_SLICE_S = 0.05
@@ -109,6 +113,12 @@ class RosTransport:
             spec.name: node.create_client(service_class(spec.service_type), spec.service_name)
             for spec in specs}
         self._messages: dict[str, Any] = {}   # one request message per client, reused
+        # Clients whose frame_columns parameter read true (check_scenarios); an outside node
+        # gets CanFrame[]. Only a client that takes every frame (the bus, the ids) is sent
+        # columns: with a filtered handful, 16 arrays cost more than the frame objects they
+        # save (bench/step_path.py: the bus 76 -> 32 us per request, the brake 29 -> 31).
+        self.columnar: frozenset[str] = frozenset()
+        self._columns = {spec.name: spec.rx_ids is None for spec in specs}
 
     def missing_services(self) -> list[str]:
         """Clients whose step service is not available yet."""
@@ -124,6 +134,7 @@ class RosTransport:
         Reads each client node's read-only ``scenario_digest`` parameter (its node name is
         its client name). A client whose parameter service does not answer within
         ``timeout_s`` (a remapped node name) is checked by its first acknowledgement instead.
+        The same answer says whether the client reads the frame_columns form (``columnar``).
         """
         # One get_parameters client per node, destroyed after the check: left alive, every
         # spin of the run would wait on it (an AsyncParameterClient would leave six).
@@ -137,21 +148,26 @@ class RosTransport:
                 for name, asker in askers.items():
                     if name not in futures and asker.service_is_ready():
                         futures[name] = asker.call_async(
-                            GetParameters.Request(names=[DIGEST_PARAM]))
+                            GetParameters.Request(names=[DIGEST_PARAM, COLUMNS_PARAM]))
                 if len(futures) == len(askers) and all(f.done() for f in futures.values()):
                     break
                 self._executor.spin_once(timeout_sec=_SPIN_SLICE_S)
         finally:
             for asker in askers.values():
                 self._node.destroy_client(asker)
+        columnar = set()
         for name in sorted(futures):
             future = futures[name]
             values = future.result().values if future.done() else []
+            if (len(values) > 1 and values[1].type == ParameterType.PARAMETER_BOOL
+                    and values[1].bool_value):
+                columnar.add(name)
             if values and values[0].type == ParameterType.PARAMETER_STRING:
                 try:
                     check_scenario_digest(name, scenario_digest, values[0].string_value)
                 except VehicleError as err:
                     raise ConfigError(str(err)) from err
+        self.columnar = frozenset(columnar)
 
     def step_all(self, requests: Mapping[str, StepRequest],
                  while_waiting: Callable[[], None] = lambda: None
@@ -171,7 +187,8 @@ class RosTransport:
             if msg is None:
                 msg = self._messages[spec.name] = client.srv_type.Request()
             futures[spec.name] = client.call_async(
-                fill_request(msg, requests[spec.name], cache))
+                fill_request(msg, requests[spec.name], cache,
+                             self._columns[spec.name] and spec.name in self.columnar))
         while_waiting()  # the previous commit is written while the clients compute
         self._await(first.tick, futures)
         return {spec.name: self._result(spec, requests[spec.name], futures[spec.name].result())
@@ -207,18 +224,22 @@ class RosTransport:
 
 
 class RequestCache:
-    """The messages of one tick shared by every client's request: world views, rx frames."""
+    """The messages of one tick shared by every client's request: world views, rx frames (as
+    messages, and as columns per frame tuple: the bus and the ids get the same one)."""
 
     def __init__(self) -> None:
         self.worlds: dict[int, Any] = {}
         self.frames: dict[CanFrame, Any] = {}
+        self.columns: dict[int, tuple[Any, ...]] = {}
 
 
-def fill_request(msg: Any, request: StepRequest, cache: RequestCache) -> Any:
+def fill_request(msg: Any, request: StepRequest, cache: RequestCache,
+                 columns: bool = False) -> Any:
     """Write REQUEST(k) into a client's reused request message; returns ``msg``.
 
     Each world view (with or without the actors) and each rx frame is converted once per tick
-    (``cache``, one per tick).
+    (``cache``, one per tick). ``columns``: the frames go in the rx_* columns (the .srv's
+    frame_columns form), rx_frames stays empty.
     """
     msg.tick = request.tick
     msg.seed = request.seed
@@ -230,6 +251,15 @@ def fill_request(msg: Any, request: StepRequest, cache: RequestCache) -> Any:
     if world is None:
         world = cache.worlds[id(request.world)] = world_to_msg(request.world, request.time_ns)
     msg.world = world
+    msg.frame_columns = columns
+    if columns:
+        frames = request.rx_frames
+        found = cache.columns.get(id(frames))
+        if found is None:
+            found = cache.columns[id(frames)] = frame_columns(frames)
+        set_frame_columns(msg, 'rx_', found)
+        msg.rx_frames = []
+        return msg
     converted = cache.frames
     msg.rx_frames = [converted[f] if f in converted else converted.setdefault(f, frame_to_msg(f))
                      for f in request.rx_frames]
@@ -250,5 +280,14 @@ def ack_result(spec: ClientSpec, request: StepRequest, response: Any) -> StepRes
     if response.tick != tick:
         raise SimdatError(f'{spec.name}: acknowledgement for tick {response.tick}, '
                           f'expected {tick}')
-    frames = tuple(map(frame_from_msg, response.tx_frames))
+    if has_frame_columns(response, 'tx_'):
+        if response.tx_frames:
+            raise SimdatError(f'{spec.name}: tick {tick}: frames in both tx_frames and the '
+                              'tx_* columns (one form only)')
+        try:
+            frames = frames_from_columns(response, 'tx_')
+        except (VehicleError, ValueError) as err:   # ValueError: CanFrame's id or dlc check
+            raise SimdatError(f'{spec.name}: tick {tick}: {err}') from err
+    else:
+        frames = tuple(map(frame_from_msg, response.tx_frames))
     return StepResult(frames, from_msg(response.state, spec.state_class))

@@ -15,7 +15,7 @@ import importlib
 import sys
 import typing
 from functools import lru_cache
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from builtin_interfaces.msg import Time
 from std_msgs.msg import Header
@@ -23,6 +23,7 @@ from std_msgs.msg import Header
 from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import WorldState as WorldStateMsg
 from simdat_vehicle.can.frame import CanFrame
+from simdat_vehicle.errors import CodecError
 from simdat_vehicle.protocol.conversion import to_dataclass_converter
 from simdat_vehicle.protocol.world import Actor, WorldState
 
@@ -233,6 +234,64 @@ def world_from_msg(msg: Any) -> WorldState:
         tuple(Actor(int(a.id), float(a.x_m), float(a.y_m), float(a.speed_mps),
                     float(a.heading_rad), float(a.length_m), int(a.lane_index))
               for a in msg.actors))
+
+
+
+# Frames as columns (the step services' ``frame_columns`` form, see simdat_msgs/srv/*.srv):
+# rclpy converts an array of numbers in C, with no Python message object per frame; the
+# CanFrame[] form costs one generated __init__ and eight property calls per frame each way.
+FRAME_COLUMNS = ('tick', 'queued_time_ns', 'bus_time_ns', 'arbitration_id', 'is_extended_id',
+                 'dlc', 'data', 'sender')
+"""The column suffixes, after ``rx_`` (requests) or ``tx_`` (responses)."""
+
+
+def frame_columns(frames: Sequence[CanFrame]) -> tuple[Any, ...]:
+    """The FRAME_COLUMNS values of ``frames``, in that order (arrays of the .srv types)."""
+    return (array.array('Q', [f.tick for f in frames]),
+            array.array('q', [f.queued_time_ns for f in frames]),
+            array.array('q', [f.bus_time_ns for f in frames]),
+            array.array('I', [f.arbitration_id for f in frames]),
+            [bool(f.is_extended_id) for f in frames],
+            array.array('B', [len(f.data) for f in frames]),
+            array.array('B', b''.join([f.data for f in frames])),
+            [f.sender for f in frames])
+
+
+def has_frame_columns(msg: Any, prefix: str) -> bool:
+    """Whether any of ``msg``'s ``<prefix><column>`` fields holds an element."""
+    return any(len(getattr(msg, prefix + name)) for name in FRAME_COLUMNS)
+
+
+def set_frame_columns(msg: Any, prefix: str, columns: tuple[Any, ...]) -> None:
+    """Write ``frame_columns(...)`` into ``msg``'s ``<prefix><column>`` fields."""
+    for name, value in zip(FRAME_COLUMNS, columns, strict=True):
+        setattr(msg, prefix + name, value)
+
+
+def frames_from_columns(msg: Any, prefix: str) -> tuple[CanFrame, ...]:
+    """The core frames of ``msg``'s ``<prefix><column>`` fields, in order.
+
+    CodecError if the columns disagree in length, or the payload bytes do not add up to the
+    dlc column (a hand-written request or response).
+    """
+    ticks, queued, bus, ids, extended, dlcs, data, senders = (
+        getattr(msg, prefix + name) for name in FRAME_COLUMNS)
+    count = len(ids)
+    if not (len(ticks) == len(queued) == len(bus) == len(extended) == len(dlcs)
+            == len(senders) == count) or sum(dlcs) != len(data):
+        raise CodecError(f'{prefix}* frame columns: {len(ticks)} ticks, {len(queued)} '
+                         f'queued times, {len(bus)} bus times, {count} ids, {len(extended)} '
+                         f'extended flags, {len(dlcs)} dlcs and {len(senders)} senders, '
+                         f'{len(data)} data bytes for dlcs summing to {sum(dlcs)}')
+    payload = bytes(data)
+    frames = []
+    end = 0
+    for tick, queued_ns, bus_ns, arbitration_id, is_extended, dlc, sender in zip(
+            ticks, queued, bus, ids, extended, dlcs, senders, strict=True):
+        start, end = end, end + dlc
+        frames.append(CanFrame(arbitration_id, payload[start:end], bool(is_extended), sender,
+                               tick, queued_ns, bus_ns))
+    return tuple(frames)
 
 
 _FRAME_TO_MSG = to_msg_converter(CanFrame, CanFrameMsg)

@@ -23,13 +23,17 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from simdat_msgs.msg import RunEnd
-from simdat_vehicle.errors import VehicleError
+from simdat_vehicle.errors import CodecError, VehicleError
 from simdat_vehicle.protocol.step import SequencedClient, StepClient, StepRequest, StepResult
 from simdat_vehicle.ros import node_params
 from simdat_vehicle.ros.lean_executor import make_executor
 from simdat_vehicle.ros.msg_conversion import (
+    frame_columns,
     frame_from_msg,
     frame_to_msg,
+    frames_from_columns,
+    has_frame_columns,
+    set_frame_columns,
     to_msg,
     world_from_msg,
 )
@@ -39,6 +43,7 @@ from simdat_vehicle.scenario.digest import scenario_digest
 
 RUN_END_TOPIC = '/simdat/run_end'
 DIGEST_PARAM = 'scenario_digest'
+COLUMNS_PARAM = 'frame_columns'
 MAX_STEP_DELAY_S = 3600.0
 
 
@@ -85,19 +90,32 @@ class ClientParams:
 
 
 def step_request_from_msg(request: Any) -> StepRequest:
-    """The core's REQUEST(k) from a step service request message."""
+    """The core's REQUEST(k) from a step service request message (either frame form)."""
+    if getattr(request, 'frame_columns', False):
+        if request.rx_frames:
+            raise CodecError('frame_columns is true but rx_frames is not empty: send the '
+                             'frames in one form only')
+        rx_frames = frames_from_columns(request, 'rx_')
+    elif has_frame_columns(request, 'rx_'):
+        raise CodecError('rx_* frame columns are given but frame_columns is false: set it, or '
+                         'send the frames in rx_frames')
+    else:
+        rx_frames = tuple(map(frame_from_msg, request.rx_frames))
     return StepRequest(tick=request.tick, seed=request.seed,
                        tick_period_ns=request.tick_period_ns,
-                       world=world_from_msg(request.world),
-                       rx_frames=tuple(map(frame_from_msg, request.rx_frames)),
+                       world=world_from_msg(request.world), rx_frames=rx_frames,
                        scenario_digest=request.scenario_digest,
                        last_tick=bool(getattr(request, 'last_tick', False)))
 
 
 def fill_response(response: Any, result: StepResult[Any], state_msg_type: Any,
-                  time_ns: int) -> Any:
-    """Write the core's answer (tx frames, state stamped ``time_ns`` [ns]) into ``response``."""
-    response.tx_frames = list(map(frame_to_msg, result.tx_frames))
+                  time_ns: int, columns: bool = False) -> Any:
+    """Write the core's answer (tx frames, state stamped ``time_ns`` [ns]) into ``response``;
+    the frames as tx_* columns if ``columns`` (the request's frame_columns)."""
+    if columns:
+        set_frame_columns(response, 'tx_', frame_columns(result.tx_frames))
+    else:
+        response.tx_frames = list(map(frame_to_msg, result.tx_frames))
     response.state = to_msg(result.state, state_msg_type, time_ns)
     return response
 
@@ -120,6 +138,11 @@ class StepServiceNode(Node):
         self.declare_parameter(DIGEST_PARAM, self.scenario_digest, ParameterDescriptor(
             description='SHA-256 of this node\'s scenario (canonical content); read-only',
             read_only=True), ignore_override=True)
+        # Also an output: the supervisor sends this node its frames as columns (the .srv's
+        # frame_columns form) only if it reads true here; an outside node never declares it.
+        self.declare_parameter(COLUMNS_PARAM, True, ParameterDescriptor(
+            description='this node reads and answers the frame_columns form of its step '
+            'service (rx_*/tx_* arrays); read-only', read_only=True), ignore_override=True)
         node_params.warn_unknown(self)
         self.run_ended = False
         self._client = SequencedClient(core, self.scenario_digest)
@@ -159,9 +182,10 @@ class StepServiceNode(Node):
         try:
             step_request = step_request_from_msg(request)
             fill_response(response, self._client.step(step_request), self._state_msg_type,
-                          step_request.time_ns)
+                          step_request.time_ns, bool(getattr(request, 'frame_columns', False)))
         except Exception as err:  # any bad request is answered, never fatal to the node
             response.tx_frames = []
+            set_frame_columns(response, 'tx_', frame_columns(()))
             response.error = str(err) if isinstance(err, VehicleError) else \
                 f'{type(err).__name__}: {err}'
             self.get_logger().error(f'tick {request.tick} refused: {response.error}')
