@@ -19,9 +19,12 @@ handlers rclpy gives every publisher and subscription (warnings of an incompatib
 type; 22 in the supervisor) join the wait set at most every ``EVENT_POLL_S`` of wall time:
 their status stays set until taken, so a warning comes at most that much later. The /clock
 subscription of ``use_sim_time`` (rclpy's TimeSource; best effort, depth 1) is treated alike:
-it is taken, without waiting on it, each time the executor wakes for anything else (before
-the other callbacks, so a step request sees the clock of the commit before it), and waited on
-every ``EVENT_POLL_S``: a node no longer wakes once a tick for /clock alone. A callback
+it joins the wait set, and is taken, at most every ``EVENT_POLL_S`` (the latest /clock then;
+depth 1 keeps no other). A node's ROS time so follows /clock within ``EVENT_POLL_S`` of wall
+time, idle or busy; no model reads it (time travels in the step request). Taking /clock on
+every wake, as before, cost a take from shared memory and TimeSource's callback once a tick
+in every process: 45-80 us CPU per tick each, 0.4 ms of the graph's ~6 ms (measured with
+per-section thread CPU timers, not committed). A callback
 that returns a coroutine (``async def``), QoS events and ``create_task`` work still run as
 rclpy Tasks. The pattern is the one of rclpy's own ``wait_for_message``: ``_rclpy.WaitSet``
 from ``rclpy.impl.implementation_singleton``.
@@ -70,7 +73,7 @@ class _WaitPlan:
     events: list[Any] = field(default_factory=list)
     """QoS event handlers: in a wait at most every EVENT_POLL_S."""
     clocks: list[tuple[Any, Any]] = field(default_factory=list)
-    """TimeSource /clock subscriptions: taken after every wait, waited on as the events."""
+    """TimeSource /clock subscriptions: waited on and taken as the events."""
     events_due_s: float = 0.0
     """time.monotonic() at which the event handlers join the wait set again."""
     events_in: bool = False
@@ -250,8 +253,9 @@ class LeanExecutor(Executor):
             if waitable.is_ready(wait_set):   # rare: rclpy's own coroutine path
                 data = waitable.take_data()
                 self._spawn(waitable.execute(data))
-        for clock_sub, _ in plan.clocks:   # ready or not: a take that finds nothing is cheap
-            self._take_message(clock_sub)
+        if plan.events_in:   # /clock with the events only (module docstring)
+            for clock_sub, _ in plan.clocks:   # ready or not: a take that finds nothing is cheap
+                self._take_message(clock_sub)
         entity_of = plan.by_pointer
         for pointer in wait_set.get_ready_entities('timer'):
             timer = entity_of[('timer', pointer)]
