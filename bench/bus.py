@@ -7,8 +7,8 @@ length computed afresh) and steady signals with an alive counter (lengths from t
 cache). "Including frame building" adds building each frame (payload and object) in this
 script, once with ``CanFrame(...)`` and once with ``make_frame(...)`` (the same arguments and
 checks without type()'s call protocol; on a tree without it, ``CanFrame`` again). Each figure
-is the best of ``--repeat`` runs: on a shared machine the least disturbed run is the closest
-to an idle one (say so next to wall-clock figures).
+is the best of ``--repeat`` runs after one warm-up run: on a shared machine the least
+disturbed run is the closest to an idle one (say so next to wall-clock figures).
 Prints figures; asserts nothing (timings belong here, not in tests).
 
     . tools/env.sh && python bench/bus.py [--repeat 5] [--ticks 500]   (JSON line at the end)
@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from simdat_supervisor.can import bits as can_bits
 from simdat_supervisor.can.forensic_bus import ForensicBus
 from simdat_vehicle.can import frame as frame_module
 from simdat_vehicle.can.frame import CanFrame
@@ -56,6 +57,8 @@ def _steady(can_id: int, n: int) -> bytes:
 def run_once(payload: Callable[[int, int], bytes], ticks: int,
              build: Callable[..., CanFrame] = CanFrame) -> dict[str, float]:
     """One closed-loop run: simulated seconds, frames, bits, and wall/CPU seconds spent."""
+    for cached in ('data_frame_bits', '_header_state'):  # a --tree's lru_caches: start cold
+        getattr(getattr(can_bits, cached, None), 'cache_clear', lambda: None)()
     clock, cpu = time.perf_counter, time.process_time
     bus = ForensicBus(500_000)
     bus.submit(build(i, payload(i, n), sender='bench', queued_time_ns=n * PERIOD_NS)
@@ -94,10 +97,11 @@ def run_once(payload: Callable[[int, int], bytes], ticks: int,
 def run(payload: Callable[[int, int], bytes], label: str, ticks: int = 500,
         repeat: int = 5) -> dict[str, float]:
     """Best of ``repeat`` runs of ``run_once``; prints them and returns x-real-time figures."""
+    run_once(payload, ticks)  # warm-up, not counted: a process's first run pays its arenas
     runs, made = [], []
-    for _ in range(repeat):
-        runs.append(run_once(payload, ticks))
-        made.append(run_once(payload, ticks, make_frame))
+    for index in range(repeat):  # the two builders alternate which goes first
+        for build, out in ((CanFrame, runs), (make_frame, made))[::1 if index % 2 else -1]:
+            out.append(run_once(payload, ticks, build))
     first = runs[0]
     sim_s, frames = first['sim_s'], first['frames']
 
