@@ -46,6 +46,8 @@ from cantools.database.conversion import (
     NamedSignalConversion,
 )
 
+from simdat_vehicle.can.e2e import CRC_TABLE, e2e_start_state
+
 CompiledEncoder = Callable[[Mapping[str, float], int], bytes]
 """(physical values by signal name, alive counter) -> payload bytes."""
 CompiledDecoder = Callable[[bytes], dict[str, float]]
@@ -121,16 +123,24 @@ def _packs_apart(message: Message) -> bool:
 
 
 def compile_encoder(message: Message, bounds: tuple[tuple[str, float, float], ...],
-                    counter_signal: str | None) -> CompiledEncoder | None:
+                    counter_signal: str | None, *, e2e: tuple[int, int] | None = None,
+                    toyota_frame_id: int | None = None) -> CompiledEncoder | None:
     """The compiled encoder of ``message`` with ``VehicleNetwork.encode``'s semantics.
 
     ``bounds`` gives each signal's (name, low, high) saturation bounds in ``message.signals``
     order (low/high may be +-inf); ``counter_signal`` is set from the counter argument as is,
-    without saturation. None when the message is not covered (the caller keeps cantools).
+    without saturation. ``e2e`` = (CRC byte, data ID): that byte is then replaced by the
+    E2E CRC of the bytes before it (``e2e.e2e_crc``); ``toyota_frame_id``: the last byte is
+    then replaced by Toyota's checksum (``database.toyota_checksum``), after the CRC, as
+    ``VehicleNetwork.encode`` does. None when the message is not covered (the caller keeps
+    cantools).
     """
     if message.is_container or message.is_multiplexed():
         return None
     length = message.length
+    if (e2e is not None and not 0 <= e2e[0] < length) or (
+            toyota_frame_id is not None and length < 1):
+        return None   # the byte to replace is not in the frame: cantools' path raises
     frame_bits = 8 * length
     if not _packs_apart(message):
         return None
@@ -184,14 +194,28 @@ def compile_encoder(message: Message, bounds: tuple[tuple[str, float, float], ..
         lines.append(f'{target} |= {value} << {shift}' if shift else f'{target} |= {value}')
         body += lines
     if any_le and any_be:
-        body.append(f"return (be | int.from_bytes(le.to_bytes({length}, 'little'), 'big'))"
+        body.append(f"data = (be | int.from_bytes(le.to_bytes({length}, 'little'), 'big'))"
                     f".to_bytes({length}, 'big')")
     elif any_le:
-        body.append(f"return le.to_bytes({length}, 'little')")
+        body.append(f"data = le.to_bytes({length}, 'little')")
     else:
-        body.append(f"return be.to_bytes({length}, 'big')")
+        body.append(f"data = be.to_bytes({length}, 'big')")
+    if e2e is not None:
+        crc_byte, data_id = e2e
+        body += [f'crc = {e2e_start_state(data_id)}',
+                 f'for byte in data[:{crc_byte}]:',
+                 '    crc = CRC_TABLE[crc ^ byte]',
+                 f'data = data[:{crc_byte}] + bytes((crc ^ 255,)) + data[{crc_byte + 1}:]']
+    if toyota_frame_id is not None:
+        total = length
+        address = toyota_frame_id
+        while address:
+            total += address & 0xFF
+            address >>= 8
+        body.append(f'data = data[:-1] + bytes((({total} + sum(data[:-1])) & 255,))')
+    body.append('return data')
     source = 'def encode(signals, counter):\n' + ''.join(f'    {line}\n' for line in body)
-    namespace: dict[str, object] = {}
+    namespace: dict[str, object] = {'CRC_TABLE': CRC_TABLE}
     exec(compile(source, f'<dbc encoder {message.name}>', 'exec'), namespace)  # noqa: S102
     encoder: CompiledEncoder = namespace['encode']  # type: ignore[assignment]
     return encoder

@@ -266,7 +266,11 @@ class VehicleNetwork:
              signal.minimum if signal.minimum is not None else -math.inf,
              signal.maximum if signal.maximum is not None else math.inf)
             for signal in message.signals)
-        return message, bounds, compile_encoder(message, bounds, spec.counter_signal)
+        e2e = ((spec.crc_byte, spec.e2e_data_id)
+               if spec.crc_byte is not None and spec.e2e_data_id is not None else None)
+        toyota = spec.frame_id if spec.checksum == CHECKSUM_TOYOTA else None
+        return message, bounds, compile_encoder(message, bounds, spec.counter_signal, e2e=e2e,
+                                                toyota_frame_id=toyota)
 
     def encode(self, name: str, signals: Mapping[str, float], counter: int = 0, *,
                secoc: SecOcSender | None = None, tick: int = 0) -> bytes:
@@ -281,35 +285,39 @@ class VehicleNetwork:
         if cached is None:
             cached = self._bounds[name] = self._compile(name, spec)
         message, bounds, compiled = cached
-        raw: bytes | None = None
+        data: bytes | None = None
         if compiled is not None:
             try:
-                raw = compiled(signals, counter)
+                data = compiled(signals, counter)   # E2E CRC and checksum included
             except OverflowError:
-                raw = None   # a raw value outside its width: cantools says what it does
-        if raw is None:
-            values: dict[str, float] = {}
-            for signal_name, low, high in bounds:
-                if signal_name == spec.counter_signal:
-                    values[signal_name] = counter
-                    continue
-                value = float(signals.get(signal_name, 0.0))
-                if math.isnan(value):
-                    value = 0.0
-                values[signal_name] = min(max(value, low), high)
-            raw = message.encode(values, scaling=True, strict=False)
-        if (spec.crc_byte is None and spec.checksum != CHECKSUM_TOYOTA
-                and (secoc is None or spec.secoc_layout is None)):
-            return raw
-        data = bytearray(raw)
+                data = None   # a raw value outside its width: cantools says what it does
+        if data is None:
+            data = self._encode_cantools(spec, message, bounds, signals, counter)
+        layout = spec.secoc_layout
+        if secoc is None or layout is None:
+            return data
+        pdu = secoc.protect(layout, data[:layout.authentic_bytes], tick)
+        return pdu + data[layout.pdu_bytes:]
+
+    @staticmethod
+    def _encode_cantools(spec: MessageSpec, message: Message,
+                         bounds: tuple[tuple[str, float, float], ...],
+                         signals: Mapping[str, float], counter: int) -> bytes:
+        """The payload through cantools (what the compiled encoder reproduces)."""
+        values: dict[str, float] = {}
+        for signal_name, low, high in bounds:
+            if signal_name == spec.counter_signal:
+                values[signal_name] = counter
+                continue
+            value = float(signals.get(signal_name, 0.0))
+            if math.isnan(value):
+                value = 0.0
+            values[signal_name] = min(max(value, low), high)
+        data = bytearray(message.encode(values, scaling=True, strict=False))
         if spec.crc_byte is not None and spec.e2e_data_id is not None:
             data[spec.crc_byte] = e2e_crc(spec.e2e_data_id, bytes(data[:spec.crc_byte]))
         if spec.checksum == CHECKSUM_TOYOTA:
             data[-1] = toyota_checksum(spec.frame_id, bytes(data))
-        layout = spec.secoc_layout
-        if secoc is not None and layout is not None:
-            pdu = secoc.protect(layout, bytes(data[:layout.authentic_bytes]), tick)
-            data[:layout.pdu_bytes] = pdu
         return bytes(data)
 
     def verify_secoc(self, frame_id: int, data: bytes, verifier: SecOcVerifier,

@@ -23,6 +23,8 @@ def _make_table() -> tuple[int, ...]:
 
 
 _TABLE = _make_table()
+CRC_TABLE = _TABLE
+"""CRC-8/SAE-J1850 table: crc = CRC_TABLE[crc ^ byte] per byte."""
 
 
 def crc8_sae_j1850(data: bytes, start: int = 0xFF) -> int:
@@ -34,7 +36,7 @@ def crc8_sae_j1850(data: bytes, start: int = 0xFF) -> int:
 
 
 @functools.lru_cache(maxsize=256)
-def _data_id_state(data_id: int) -> int:
+def e2e_start_state(data_id: int) -> int:
     """The CRC register after the data ID's two bytes (the CRC runs byte by byte, so the rest
     of the frame continues from it: one table pass over the payload per frame)."""
     return crc8_sae_j1850(bytes((data_id & 0xFF, (data_id >> 8) & 0xFF)))
@@ -42,7 +44,7 @@ def _data_id_state(data_id: int) -> int:
 
 def e2e_crc(data_id: int, payload: bytes) -> int:
     """Profile-1 style CRC over the 16-bit data ID and the protected payload bytes."""
-    crc = _data_id_state(data_id)
+    crc = e2e_start_state(data_id)
     for byte in payload:
         crc = _TABLE[crc ^ byte]
     return crc ^ 0xFF
