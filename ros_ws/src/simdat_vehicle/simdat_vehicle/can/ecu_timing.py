@@ -221,7 +221,9 @@ class CyclicSchedule:
         self._n = 0
         self._last_ns = -1
         self._next: int | None = None  # next release, None if that instance is skipped
-        self._due_ns = 0
+        self.due_ns = 0
+        """The instant [global ns] of the next instance (a skipped one too): releases_before
+        returns nothing for an end at or before it."""
         self._draw()
 
     def _refill(self, pos: int) -> list[float]:
@@ -275,12 +277,12 @@ class CyclicSchedule:
         if release <= self._last_ns:
             release = self._last_ns + 1
         self._next = None if skip else release
-        self._due_ns = release
+        self.due_ns = release
 
     def releases_before(self, end_ns: int) -> list[int]:
         """Every release instant < end_ns not returned yet, in order (skipped ones left out)."""
         out = []
-        while self._due_ns < end_ns:
+        while self.due_ns < end_ns:
             if self._next is not None:
                 out.append(self._next)
                 self._last_ns = self._next

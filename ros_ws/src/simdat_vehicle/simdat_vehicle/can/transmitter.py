@@ -124,7 +124,8 @@ class CyclicTransmitter:
         encode = self.network.encode
         for spec, schedule, event in self._plan:
             values = signals.get(spec.name, _NO_VALUES)
-            releases = schedule.releases_before(end_ns) if schedule is not None else []
+            releases = (schedule.releases_before(end_ns)
+                        if schedule is not None and schedule.due_ns < end_ns else [])
             if event is not None:
                 releases.extend(self._event_releases(spec, event, start_ns, end_ns, values))
             if not releases:
