@@ -11,19 +11,27 @@ vectorised context path too (``per_frame=False``, the path before issue 14's per
 - road: each shared ROAD capture cut into 20 ms slices, with road_profile.yaml and the
   shipped road_model.json (clock-offset periodicity); skipped when /work/shared/data is absent.
 
+The ``client:`` row is the lockstep IDS client itself (``IdsClient.step``, the glue included:
+frames to a batch, the rules, the silence monitor, alerts to the recorded IdsState) on the
+requests of the same run, per tick. ``--tree DIR`` first runs this script on another
+checkout's packages (its ros_ws/src first on the path; the frames are the same, recordings
+being byte-identical) and prints its table too: before / after in one command.
+
 ``--rules`` adds the CPU time per tick spent in each rule's per-frame entry point (sim
 workload). ``--offline`` adds the offline throughput of ``bench/ids.py`` (frames/s of one
 ``Detector.detect_columns`` over each ROAD capture, both rule sets) measured in the same run.
 Best of ``--repeats`` passes, wall time and (the machine is shared) CPU time of this process;
 us/tick counts ticks that delivered frames. Prints a table and, with ``--json``, one JSON line.
 Run: bash -c '. tools/env.sh && python bench/ids_stream.py [--json] [--compare] [--offline]
-[--scenario F]'
+[--scenario F] [--tree /work/wt/s5start]'
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -50,6 +58,7 @@ from simdat_vehicle.protocol.step import StepRequest, StepResult
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config'
 TICK_NS = 20_000_000
+SEED = 7  # the sim workload's run seed
 
 
 class _Tap:
@@ -58,19 +67,22 @@ class _Tap:
     def __init__(self, client: IdsClient) -> None:
         self.client = client
         self.batches: list[FrameBatch] = []
+        self.requests: list[StepRequest] = []
 
     def step(self, request: StepRequest) -> StepResult[IdsState]:
         self.batches.append(FrameBatch.from_frames(request.rx_frames))
+        self.requests.append(request)
         return self.client.step(request)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.client, name)
 
 
-def sim_ticks(scenario: Path) -> tuple[Detector, list[FrameBatch]]:
-    """The IDS client's rules (as a Detector) and its per-tick frames from an in-process run."""
+def sim_ticks(scenario: Path) -> tuple[Detector, list[FrameBatch], _Tap]:
+    """The IDS client's rules (as a Detector), its per-tick frames from an in-process run and
+    the tap holding the client and its requests."""
     with tempfile.TemporaryDirectory() as tmp:
-        config = RunConfig(scenario_path=scenario, output_dir=Path(tmp) / 'run', seed=7,
+        config = RunConfig(scenario_path=scenario, output_dir=Path(tmp) / 'run', seed=SEED,
                            mode='inprocess')
         config = replace(config, clients=default_clients(load_run_scenario(config)))
         config = config.validated()
@@ -82,7 +94,47 @@ def sim_ticks(scenario: Path) -> tuple[Detector, list[FrameBatch]]:
     rules = tap.client.detector  # the built-in rules' plug-in, as the run left it
     context = SecOcContext(config.seed, rules.secoc_key, rules.tick_period_ns,
                            rules.profile.secoc_window_ticks)
-    return Detector(rules.profile, rules.model, context), tap.batches
+    return Detector(rules.profile, rules.model, context), tap.batches, tap
+
+
+def measure_client(tap: _Tap, seed: int, repeats: int) -> dict[str, float]:
+    """Best-of-``repeats`` cost of the IDS client's ``step`` on the run's requests, reset
+    before each pass."""
+    requests = tap.requests
+    frames = sum(len(r.rx_frames) for r in requests)
+    best = cpu = float('inf')
+    for _ in range(repeats):
+        tap.client.reset(seed, requests[0].tick_period_ns)
+        t0, c0 = time.perf_counter(), time.process_time()
+        for request in requests:
+            tap.client.step(request)
+        best = min(best, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    busy = max(sum(1 for r in requests if r.rx_frames), 1)
+    return {'frames': frames, 'ticks': len(requests), 'frames_per_tick': frames / busy,
+            'us_per_frame': best / frames * 1e6, 'us_per_tick': best / busy * 1e6,
+            'cpu_us_per_frame': cpu / frames * 1e6, 'cpu_us_per_tick': cpu / busy * 1e6}
+
+
+def _tree_rows(tree: Path, argv: list[str]) -> dict[str, Any]:
+    """This script's JSON line on ``tree``'s packages, in a subprocess."""
+    env = dict(os.environ)
+    src = tree.resolve() / 'ros_ws' / 'src'
+    paths = [str(src / pkg) for pkg in ('simdat_ids', 'simdat_vehicle', 'simdat_supervisor')]
+    env['PYTHONPATH'] = os.pathsep.join([*paths, env.get('PYTHONPATH', '')])
+    result = subprocess.run([sys.executable, __file__, *argv, '--json'], env=env, check=True,
+                            capture_output=True, text=True)
+    return dict(json.loads(result.stdout.strip().splitlines()[-1]))
+
+
+def _print_rows(rows: dict[str, dict[str, float]], title: str) -> None:
+    print(title)
+    print(f'{"workload":<49} {"frames":>7} {"ticks":>6} {"frames/tick":>11} {"us/frame":>9}'
+          f' {"us/tick":>9} {"cpu us/frame":>12}')
+    for name, r in rows.items():
+        print(f'{name:<49} {r["frames"]:>7} {r["ticks"]:>6} {r["frames_per_tick"]:>11.1f}'
+              f' {r["us_per_frame"]:>9.1f} {r["us_per_tick"]:>9.1f}'
+              f' {r["cpu_us_per_frame"]:>12.1f}')
 
 
 def road_ticks(log: Path) -> list[FrameBatch]:
@@ -187,10 +239,15 @@ def main(argv: list[str] | None = None) -> int:
                         help='also measure the vectorised context path (per_frame=False)')
     parser.add_argument('--offline', action='store_true',
                         help="also measure bench/ids.py's offline frames/s in this run")
+    parser.add_argument('--tree', type=Path, action='append', default=[],
+                        help='another checkout measured first, same options (before / after)')
     args = parser.parse_args(argv)
+    sub = [*(['--compare'] if args.compare else []), '--scenario', str(args.scenario),
+           '--repeats', str(args.repeats)]
+    trees = {str(tree): _tree_rows(tree, sub) for tree in args.tree}
     paths = [('per_frame', True)] + ([('vectorised', False)] if args.compare else [])
     workloads: list[tuple[str, Detector, list[FrameBatch]]] = []
-    detector, ticks = sim_ticks(args.scenario)
+    detector, ticks, tap = sim_ticks(args.scenario)
     workloads.append((f'sim:{args.scenario.stem}', detector, ticks))
     breakdown = rule_breakdown(detector, ticks) if args.rules else {}
     road = shared_data('road')
@@ -206,18 +263,16 @@ def main(argv: list[str] | None = None) -> int:
         for label, per_frame in paths:
             key = name if label == 'per_frame' else f'{name} [{label}]'
             rows[key] = measure(det, parts, args.repeats, per_frame)
+    rows[f'client:{args.scenario.stem}'] = measure_client(tap, SEED, args.repeats)
     offline: dict[str, Any] = {}
     if args.offline:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         import ids as offline_bench
 
         offline = offline_bench.measure_all(road)
-    print(f'{"workload":<49} {"frames":>7} {"ticks":>6} {"frames/tick":>11} {"us/frame":>9}'
-          f' {"us/tick":>9} {"cpu us/frame":>12}')
-    for name, r in rows.items():
-        print(f'{name:<49} {r["frames"]:>7} {r["ticks"]:>6} {r["frames_per_tick"]:>11.1f}'
-              f' {r["us_per_frame"]:>9.1f} {r["us_per_tick"]:>9.1f}'
-              f' {r["cpu_us_per_frame"]:>12.1f}')
+    for tree, doc in trees.items():
+        _print_rows(doc['workloads'], tree)
+    _print_rows(rows, str(ROOT))
     if breakdown:
         print(f'CPU us per tick by rule, sim:{args.scenario.stem} (one pass, timers included):')
         for name, us in breakdown.items():
@@ -229,7 +284,8 @@ def main(argv: list[str] | None = None) -> int:
                   f' {r["cpu_frames_per_s"]:>12,.0f} CPU')
     if args.json:
         print(json.dumps({'bench': 'ids_stream', 'repeats': args.repeats, 'workloads': rows,
-                          'rules_cpu_us_per_tick': breakdown, 'offline': offline},
+                          'rules_cpu_us_per_tick': breakdown, 'offline': offline,
+                          'trees': {t: d['workloads'] for t, d in trees.items()}},
                          sort_keys=True))
     return 0
 
