@@ -242,16 +242,17 @@ class KinematicStream:
                                       rate, eng.max_accel_radps2, SEVERITY_HIGH))
 
     def _consistency(self, f: FrameView, out: list[AlertRow]) -> None:
-        t = f.t
+        t, latest, si, keys = f.t, self._latest, self._si, f.phys.keys()
         for group, gtol, detail in self._groups:
-            if f.phys.keys().isdisjoint(group.signals):
+            if keys.isdisjoint(group.signals):
                 continue
             lo = hi = 0.0
+            age = group.max_age_s
             for k, name in enumerate(group.signals):
-                ok, v = self._age_ok(name, t, group.max_age_s)
-                if not ok:
+                got = latest.get(name)  # fresh within the group's age (as _age_ok)
+                if got is None or not (t - got[0]) * 1e-9 <= age:
                     break
-                v *= self._si[name]
+                v = got[1] * si[name]
                 if k == 0:
                     lo = hi = v
                 else:
