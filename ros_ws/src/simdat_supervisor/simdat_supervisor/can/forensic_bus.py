@@ -292,6 +292,8 @@ class ForensicBus:
             idle_ns = start_ns
         faults = self.faults
         append = delivered.append
+        # the FIFO that won last: it wins again while the heap of keys is unchanged
+        queue: deque[tuple[int, int, int, CanFrame]] | None = None
         while True:
             now_ns = idle_ns
             if not keys:
@@ -305,23 +307,27 @@ class ForensicBus:
                 release_ns, seq, key, frame_bits, frame = pop(future)
                 # self._put_ready(key, entry) inlined: once per frame released in a window
                 entry = (release_ns, seq, frame_bits, frame)
-                queue = queues.get(key)
-                if not queue:
-                    if queue is None:
-                        queue = self._new_queue(key)
+                released = queues.get(key)
+                if not released:
+                    if released is None:
+                        released = self._new_queue(key)
                     push(keys, key)
-                    queue.append(entry)
-                elif entry > queue[-1]:
-                    queue.append(entry)
+                    released.append(entry)
+                    queue = None
+                elif entry > released[-1]:
+                    released.append(entry)
                 else:
-                    insort(queue, entry)
-            key = keys[0]
-            queue = queues[key]
+                    insort(released, entry)
+            if queue is None:
+                queue = queues[keys[0]]
             entry = queue.popleft()
             if not queue:
-                pop(keys)
+                key = pop(keys)
+                queue = None
             _, _, frame_bits, frame = entry
             if faults is not None:
+                if queue is not None:  # not emptied: its key is still the heap's first
+                    key = keys[0]
                 verdict = self._fault(key, entry, now_ns, idle_ns, end_ns)
                 if verdict is not None:
                     idle_ns, extra_busy, copy = verdict
