@@ -3,6 +3,9 @@ recovery (ISO 11898-1), the bus-off attack, determinism (issue 13 §2)."""
 
 from __future__ import annotations
 
+import hashlib
+import random
+
 from simdat_supervisor.can.bus_faults import (
     BUS_OFF,
     ERROR_ACTIVE,
@@ -100,3 +103,32 @@ def test_error_passive_state_is_reported() -> None:
         window = bus.advance((k + 1) * 200_000)
         states += [n.state for n in window.nodes if n.node == 'a']
     assert ERROR_PASSIVE in states and BUS_OFF in states
+
+
+def test_fault_windows_pinned_on_random_traffic() -> None:
+    # Error frames, retransmissions, suspension and bus-off on random traffic (5 IDs, three
+    # senders, releases out of order and in the past), 12 seeds: every window's frames, bits,
+    # busy time, errors and counters, hashed. Pinned from the bus as it was before its ready
+    # set became per-ID FIFOs (session 5); a change here is a change of the bus model.
+    digest = hashlib.sha256()
+    errors = bus_off = 0
+    for seed in range(12):
+        rng = random.Random(seed)
+        victims = frozenset({'a'}) if seed % 3 == 0 else frozenset()
+        bus = ForensicBus(faults=FaultModel(rng.choice((1e-4, 5e-4, 2e-3)), seed=seed,
+                                            bus_off_victims=victims))
+        ids = [rng.randrange(0x800) for _ in range(5)]
+        for tick in range(80):
+            frames = [CanFrame(rng.choice(ids), rng.randbytes(rng.randrange(9)), False,
+                               rng.choice('abc'), tick,
+                               max(0, tick * MS + rng.randrange(-MS, MS)))
+                      for _ in range(rng.choice((0, 2, 8, 20)))]
+            bus.submit(frames)
+            window = bus.advance((tick + 1) * MS)
+            digest.update(repr((window.frames, window.bits, window.busy_ns, window.errors,
+                                window.nodes)).encode())
+            errors += len(window.errors)
+        digest.update(repr(bus.pending_count).encode())
+        bus_off += any(node.state == BUS_OFF for node in window.nodes)
+    assert errors > 500 and bus_off > 0  # work for the fault paths (777 errors, 3 bus-off)
+    assert digest.hexdigest()[:16] == '1b05926bf0b2f4fe'
