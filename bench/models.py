@@ -28,13 +28,18 @@ HIGHWAY_VEHICLES = (5, 10, 20, 50)
 """Vehicles on the road, ego and lead included (issue 14's growth points)."""
 
 
+CPU_US: dict[str, float] = {}
+"""CPU us/tick of every row ``_time`` measured (wall figures are inflated on a shared machine)."""
+
+
 def _time(label: str, ticks: int, body: Callable[[int], None]) -> float:
     body(0)  # warm-up (tick 0), then ticks 1..N
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     for k in range(1, ticks + 1):
         body(k)
     cost_us = (time.perf_counter() - start) / ticks * 1e6
-    print(f'{label:<42s} {cost_us:9.1f} us/tick')
+    CPU_US[label] = round((time.process_time() - start_cpu) / ticks * 1e6, 1)
+    print(f'{label:<42s} {cost_us:9.1f} us/tick wall, {CPU_US[label]:9.1f} CPU')
     return round(cost_us, 1)
 
 
@@ -48,7 +53,7 @@ def main(argv: list[str] | None = None) -> None:
     figures: dict[str, float] = {}
     if args.highway_only:
         highway(load_scenario(), min(ticks, 1000), figures)
-        print(json.dumps({'bench': 'models', 'us_per_tick': figures}))
+        print(json.dumps({'bench': 'models', 'us_per_tick': figures, 'cpu_us_per_tick': CPU_US}))
         return
     vehicle = load_vehicle_params()
 
@@ -101,7 +106,7 @@ def main(argv: list[str] | None = None) -> None:
     _time('kinematic backend', ticks, lambda k: kin_backend.step(k, 0.0) and None)
 
     highway(scenario, min(ticks, scenario.tick_count), figures)
-    print(json.dumps({'bench': 'models', 'us_per_tick': figures}))
+    print(json.dumps({'bench': 'models', 'us_per_tick': figures, 'cpu_us_per_tick': CPU_US}))
 
 
 def highway(scenario: ScenarioConfig, ticks: int, figures: dict[str, float]) -> None:
