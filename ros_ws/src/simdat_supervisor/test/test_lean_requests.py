@@ -8,7 +8,7 @@ from typing import Any, Callable, Mapping
 
 from recording_helpers import write_scenario
 
-from simdat_supervisor.lockstep.engine import InProcessTransport
+from simdat_supervisor.lockstep.engine import Ahead, InProcessTransport
 from simdat_supervisor.lockstep.tick_phases import PHASES, TickPhases
 from simdat_supervisor.run.clients import CLIENTS, DEFAULT_CLIENTS, client_specs
 from simdat_supervisor.run.session import RunConfig, execute_run
@@ -67,3 +67,39 @@ def test_phases_account_for_every_tick_without_changing_the_bytes(tmp_path: Path
     # Six clock readings a tick (start, stepped, sent, written, acked, committed), one
     # 'second' apart: every phase is one second per tick.
     assert per_tick == {name: 1000.0 for name in PHASES}
+
+
+class _RunsAhead(InProcessTransport):
+    """The in-process transport that runs the engine's step-ahead right after the brake's ack,
+    before the clients after it compute (what RosTransport does when that ack comes first)."""
+
+    runs_ahead = True
+
+    def __init__(self, clients: Mapping[str, Any]) -> None:
+        super().__init__(clients)
+        self.ran: list[int] = []
+
+    def step_all(self, requests: Mapping[str, StepRequest],
+                 while_waiting: Callable[[], None] = lambda: None,
+                 ahead: Ahead | None = None) -> dict[str, StepResult[Any]]:
+        while_waiting()
+        results = {}
+        for name, client in self._clients.items():
+            results[name] = client.step(requests[name])
+            if ahead is not None and name == ahead.client:
+                self.ran.append(requests[name].tick)
+                ahead.run(results[name])
+        return results
+
+
+def test_stepping_the_backend_ahead_on_the_brake_ack_keeps_the_bytes(tmp_path: Path) -> None:
+    scenario = write_scenario(tmp_path)
+    loaded = load_scenario(scenario)
+    transport = _RunsAhead({s.name: s.factory(loaded) for s in client_specs(DEFAULT_CLIENTS)})
+    config = RunConfig(scenario_path=scenario, output_dir=tmp_path / 'ahead', mode='inprocess',
+                       duration_s=0.4)
+    outcome = execute_run(config, transport)
+    ahead = (outcome.run_dir / 'rosbag2' / 'recording_0.mcap').read_bytes()
+    _, plain = _run(tmp_path, 'plain')
+    assert transport.ran == list(range(19))   # every tick but the last steps the next world
+    assert ahead == plain

@@ -8,7 +8,7 @@ data only, in a fixed order, so the recording does not depend on the transport.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any, Callable, Mapping, Protocol
+from typing import Any, Callable, Mapping, NamedTuple, Protocol
 
 from simdat_supervisor.can.forensic_bus import BusWindow, ForensicBus
 from simdat_supervisor.errors import SimdatError
@@ -22,8 +22,20 @@ def _nothing() -> None:
     pass
 
 
+class Ahead(NamedTuple):
+    """Work the engine hands a transport: ``run(result)`` once ``client``'s Ack(c, k) is in."""
+
+    client: str
+    run: Callable[[StepResult[Any]], None]
+
+
 class Transport(Protocol):
-    """How requests reach the clients: direct calls (in-process) or step services (lockstep)."""
+    """How requests reach the clients: direct calls (in-process) or step services (lockstep).
+
+    A transport whose ``runs_ahead`` is true also takes ``ahead=`` in ``step_all``: it calls
+    ``ahead.run`` with that client's result as soon as that ack is in, while the others still
+    compute (at most once per call; never if that ack is refused).
+    """
 
     def step_all(self, requests: Mapping[str, StepRequest],
                  while_waiting: Callable[[], None] = _nothing) -> Mapping[str, StepResult[Any]]:
@@ -53,6 +65,8 @@ class Recorder(Protocol):
 
 class InProcessTransport:
     """Calls the same client cores directly: no DDS, same step functions, same bytes."""
+
+    runs_ahead = False  # one thread computes everything: nothing to overlap
 
     def __init__(self, clients: Mapping[str, StepClient[Any]]) -> None:
         self._clients = {name: SequencedClient(clients[name]) for name in sorted(clients)}
@@ -116,23 +130,43 @@ class LockstepEngine:
         brake_decel_mps2 = 0.0
         pending: Callable[[], None] = _Once()
         phases = self.phases
+        # The world of tick k + 1 depends on tick k only through the brake's ack (Jacobi
+        # coupling): a transport that can (runs_ahead) steps the backend with it as soon as
+        # that ack is in, while the other clients still compute. Same inputs, same world; a
+        # tick that is not committed (abort, Ctrl-C) drops it unused.
+        runs_ahead = bool(getattr(self.transport, 'runs_ahead', False)) and \
+            'brake' in self.clients
+        stepped: list[WorldState] = []
+        ahead_s = [0.0]
+
+        def step_ahead(next_tick: int, brake: StepResult[Any]) -> None:
+            begin = phases.clock() if phases is not None else 0.0
+            stepped.append(self.backend.step(next_tick, float(brake.state.decel_mps2)))
+            if phases is not None:
+                ahead_s[0] = phases.clock() - begin
+                phases.add('backend', ahead_s[0])
         try:
             for tick in range(ticks):
                 if should_stop():
                     break
                 start = phases.clock() if phases is not None else 0.0
-                world = self.backend.step(tick, brake_decel_mps2)
+                world = stepped.pop() if stepped else self.backend.step(tick, brake_decel_mps2)
+                ahead_s[0] = 0.0
                 timed = None
                 if phases is not None:
                     pending = timed = _Timed(phases, pending, start)
-                results = self.transport.step_all(
-                    self._requests(tick, world, rx, tick == ticks - 1), pending)
+                requests = self._requests(tick, world, rx, tick == ticks - 1)
+                if runs_ahead and tick + 1 < ticks:
+                    results = self.transport.step_all(requests, pending, ahead=Ahead(
+                        'brake', lambda result, t=tick + 1: step_ahead(t, result)))
+                else:
+                    results = self.transport.step_all(requests, pending)
                 pending()  # a transport that never called it still writes tick k - 1 first
                 acked = phases.clock() if phases is not None else 0.0
                 commit = self._commit(tick, world, results)
                 self.committed_ticks = tick + 1
                 if phases is not None and timed is not None:
-                    phases.add('wait', acked - timed.waited_from)
+                    phases.add('wait', acked - timed.waited_from - ahead_s[0])
                     phases.add('commit', phases.clock() - acked)
                     phases.ticks = tick + 1
                 pending = _Once(self._write, commit, on_commit)

@@ -15,6 +15,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from simdat_supervisor.errors import ConfigError, SimdatError, StallError
+from simdat_supervisor.lockstep.engine import Ahead
 from simdat_supervisor.run.clients import ClientSpec
 from simdat_supervisor.run.interrupt import RunInterrupted
 from simdat_vehicle.can.frame import CanFrame
@@ -169,14 +170,19 @@ class RosTransport:
                     raise ConfigError(str(err)) from err
         self.columnar = frozenset(columnar)
 
+    runs_ahead = True
+    """``step_all`` takes ``ahead=`` (engine.Transport): its work runs during the wait."""
+
     def step_all(self, requests: Mapping[str, StepRequest],
-                 while_waiting: Callable[[], None] = lambda: None
-                 ) -> dict[str, StepResult[Any]]:
+                 while_waiting: Callable[[], None] = lambda: None,
+                 ahead: Ahead | None = None) -> dict[str, StepResult[Any]]:
         """Send every step request concurrently and spin until every response (the ack) is in.
 
         Each world view (with or without the actors, see LockstepEngine) and each rx frame is
         converted once per tick; each client's request message is reused from tick to tick
-        (rclpy serialises it inside ``call_async``).
+        (rclpy serialises it inside ``call_async``). ``ahead``: run with that client's result
+        as soon as its ack is in (an ack that would be refused runs nothing here, and is
+        refused below in client order, as without it).
         """
         first = requests[self._specs[0].name]
         cache = RequestCache()
@@ -190,13 +196,39 @@ class RosTransport:
                 fill_request(msg, requests[spec.name], cache,
                              self._columns[spec.name] and spec.name in self.columnar))
         while_waiting()  # the previous commit is written while the clients compute
-        self._await(first.tick, futures)
-        return {spec.name: self._result(spec, requests[spec.name], futures[spec.name].result())
+        early: dict[str, StepResult[Any]] = {}
+        self._await(first.tick, futures, self._ahead(ahead, requests, futures, early))
+        return {spec.name: early[spec.name] if spec.name in early else
+                self._result(spec, requests[spec.name], futures[spec.name].result())
                 for spec in self._specs}
 
-    def _await(self, tick: int, futures: dict[str, Future]) -> None:
+    def _ahead(self, ahead: Ahead | None, requests: Mapping[str, StepRequest],
+               futures: dict[str, Future], early: dict[str, StepResult[Any]]
+               ) -> Callable[[], None]:
+        """A poll for ``_await``: runs ``ahead`` once its client's future is done."""
+        if ahead is None or ahead.client not in futures:
+            return lambda: None
+        spec = next(s for s in self._specs if s.name == ahead.client)
+        future = futures[ahead.client]
+        todo = [ahead]
+
+        def poll() -> None:
+            if not todo or not future.done():
+                return
+            job = todo.pop()
+            try:
+                result = self._result(spec, requests[spec.name], future.result())
+            except SimdatError:
+                return   # refused after the wait, in client order
+            early[spec.name] = result
+            job.run(result)
+        return poll
+
+    def _await(self, tick: int, futures: dict[str, Future],
+               poll: Callable[[], None] = lambda: None) -> None:
         deadline = time.monotonic() + self._stall_timeout_s
         while True:
+            poll()
             pending = [name for name, future in futures.items() if not future.done()]
             if not pending:
                 return
