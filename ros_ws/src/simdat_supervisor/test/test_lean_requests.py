@@ -70,8 +70,9 @@ def test_phases_account_for_every_tick_without_changing_the_bytes(tmp_path: Path
 
 
 class _RunsAhead(InProcessTransport):
-    """The in-process transport that runs the engine's step-ahead right after the brake's ack,
-    before the clients after it compute (what RosTransport does when that ack comes first)."""
+    """The in-process transport asked to step ahead: it runs the step-ahead right after the
+    brake's ack, before the clients after it compute (what RosTransport does when that ack
+    comes first)."""
 
     runs_ahead = True
 
@@ -82,14 +83,9 @@ class _RunsAhead(InProcessTransport):
     def step_all(self, requests: Mapping[str, StepRequest],
                  while_waiting: Callable[[], None] = lambda: None,
                  ahead: Ahead | None = None) -> dict[str, StepResult[Any]]:
-        while_waiting()
-        results = {}
-        for name, client in self._clients.items():
-            results[name] = client.step(requests[name])
-            if ahead is not None and name == ahead.client:
-                self.ran.append(requests[name].tick)
-                ahead.run(results[name])
-        return results
+        if ahead is not None:
+            self.ran.append(requests[ahead.client].tick)
+        return super().step_all(requests, while_waiting, ahead)
 
 
 def test_stepping_the_backend_ahead_on_the_brake_ack_keeps_the_bytes(tmp_path: Path) -> None:

@@ -38,10 +38,12 @@ class Transport(Protocol):
     """
 
     def step_all(self, requests: Mapping[str, StepRequest],
-                 while_waiting: Callable[[], None] = _nothing) -> Mapping[str, StepResult[Any]]:
+                 while_waiting: Callable[[], None] = _nothing,
+                 ahead: Ahead | None = None) -> Mapping[str, StepResult[Any]]:
         """Send REQUEST(k) to every client and return once every Ack(c, k) is in.
 
-        ``while_waiting`` runs once after the requests are out, while the clients compute.
+        ``while_waiting`` runs once after the requests are out, while the clients compute;
+        ``ahead`` (passed only if ``runs_ahead``) once its client's ack is in.
         """
         ...
 
@@ -72,10 +74,17 @@ class InProcessTransport:
         self._clients = {name: SequencedClient(clients[name]) for name in sorted(clients)}
 
     def step_all(self, requests: Mapping[str, StepRequest],
-                 while_waiting: Callable[[], None] = _nothing) -> dict[str, StepResult[Any]]:
-        """Step every client core in sorted order; the acks are the return values."""
+                 while_waiting: Callable[[], None] = _nothing,
+                 ahead: Ahead | None = None) -> dict[str, StepResult[Any]]:
+        """Step every client core in sorted order; the acks are the return values (``ahead``
+        runs right after its client's step)."""
         while_waiting()
-        return {name: client.step(requests[name]) for name, client in self._clients.items()}
+        results = {}
+        for name, client in self._clients.items():
+            results[name] = client.step(requests[name])
+            if ahead is not None and name == ahead.client:
+                ahead.run(results[name])
+        return results
 
 
 @dataclass(frozen=True, slots=True)
@@ -157,8 +166,8 @@ class LockstepEngine:
                     pending = timed = _Timed(phases, pending, start)
                 requests = self._requests(tick, world, rx, tick == ticks - 1)
                 if runs_ahead and tick + 1 < ticks:
-                    results = self.transport.step_all(requests, pending, ahead=Ahead(
-                        'brake', lambda result, t=tick + 1: step_ahead(t, result)))
+                    results = self.transport.step_all(
+                        requests, pending, ahead=Ahead('brake', _Bound(step_ahead, tick + 1)))
                 else:
                     results = self.transport.step_all(requests, pending)
                 pending()  # a transport that never called it still writes tick k - 1 first
@@ -224,6 +233,17 @@ class LockstepEngine:
         window = self.bus.advance(end_ns)
         ordered = {name: results[name] for name in self.clients}
         return Commit(world, ordered, window)
+
+
+class _Bound:
+    """``func(first, result)`` as a function of ``result`` (the step-ahead of one tick)."""
+
+    def __init__(self, func: Callable[[int, StepResult[Any]], None], first: int) -> None:
+        self._func = func
+        self._first = first
+
+    def __call__(self, result: StepResult[Any]) -> None:
+        self._func(self._first, result)
 
 
 class _Once:
