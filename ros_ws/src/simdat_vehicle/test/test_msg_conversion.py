@@ -18,6 +18,7 @@ from simdat_vehicle.errors import CodecError
 from simdat_vehicle.protocol.conversion import to_dataclass_reflective
 from simdat_vehicle.protocol.world import Actor, WorldState
 from simdat_vehicle.ros.msg_conversion import (
+    default_factory,
     frame_columns,
     frame_from_msg,
     frame_to_msg,
@@ -110,3 +111,23 @@ def test_frame_columns_of_unequal_length_are_refused() -> None:
     request.rx_data = b'abc'
     with pytest.raises(CodecError, match='3 data bytes for dlcs summing to 2'):
         frames_from_columns(request, 'rx_')
+
+
+def _interface_types() -> list[type]:
+    import simdat_msgs.msg
+    import simdat_msgs.srv
+    services = [getattr(simdat_msgs.srv, n) for n in dir(simdat_msgs.srv) if n[0].isupper()
+                and hasattr(getattr(simdat_msgs.srv, n), 'Request')]
+    messages = [getattr(simdat_msgs.msg, n) for n in dir(simdat_msgs.msg) if n[0].isupper()]
+    return [*messages, *(s.Request for s in services), *(s.Response for s in services)]
+
+
+@pytest.mark.parametrize('msg_type', _interface_types(), ids=lambda t: t.__name__)
+def test_default_factory_makes_what_the_constructor_makes(msg_type: type) -> None:
+    make = default_factory(msg_type)
+    assert make is not msg_type, 'fell back to the constructor'
+    first, second = make(), make()
+    assert first == msg_type() and repr(first) == repr(msg_type())
+    for name, type_name in msg_type.get_fields_and_field_types().items():  # type: ignore
+        if type_name.startswith('sequence<'):   # every instance has its own sequences
+            assert getattr(first, name) is not getattr(second, name)

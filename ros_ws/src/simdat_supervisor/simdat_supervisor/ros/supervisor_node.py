@@ -162,6 +162,7 @@ class SupervisorNode(Node):
         client_specs(self.params.clients)  # unknown (not ids_<x> / <x>_ids) or twice: one line
         self._clock_pub = self.create_publisher(
             Clock, CLOCK_TOPIC, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._clock_msg = Clock()
         self._world_pub = self.create_publisher(WorldStateMsg, WORLD_TOPIC,
                                                 qos_profile_system_default)
         self._frames_pub = self.create_publisher(CanFrameMsg, FRAMES_TOPIC, 1000)
@@ -209,7 +210,7 @@ class SupervisorNode(Node):
         if self._frames_pub.get_subscription_count():
             for frame in commit.window.frames:
                 self._frames_pub.publish(to_msg(frame, CanFrameMsg))
-        clock = Clock()
+        clock = self._clock_msg   # reused: publish converts it before it returns
         clock.clock.sec, clock.clock.nanosec = divmod(commit.window.end_ns, 1_000_000_000)
         self._clock_pub.publish(clock)
 

@@ -52,6 +52,8 @@ from rclpy.time_source import TimeSource
 from rclpy.utilities import timeout_sec_to_nsec
 from rclpy.waitable import NumberOfEntities
 
+from simdat_vehicle.ros.msg_conversion import default_factory
+
 EXECUTOR_ENV = 'SIMDAT_EXECUTOR'
 EXECUTORS = ('lean', 'single', 'events')
 EVENT_POLL_S = 0.25
@@ -92,6 +94,8 @@ class LeanExecutor(Executor):
     def __init__(self, *, context: Any = None) -> None:
         super().__init__(context=context)
         self._plan: _WaitPlan | None = None
+        # Fresh responses without the generated __init__ (msg_conversion.default_factory).
+        self._responses: dict[type, Callable[[], Any]] = {}
 
     # --- invalidation: rclpy wakes the executor whenever a node's entities change ----------
 
@@ -323,7 +327,10 @@ class LeanExecutor(Executor):
             return
         if header is None:
             return
-        self._call(srv, srv.callback, request, srv.srv_type.Response(),
+        make = self._responses.get(srv.srv_type)
+        if make is None:
+            make = self._responses[srv.srv_type] = default_factory(srv.srv_type.Response)
+        self._call(srv, srv.callback, request, make(),
                    then=lambda response: srv.send_response(response, header))
 
 

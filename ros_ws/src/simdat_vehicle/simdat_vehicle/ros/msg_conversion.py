@@ -179,6 +179,54 @@ def _compile_to_msg(dc_type: type, msg_type: type) -> Callable[[Any, int], Any]:
     return convert
 
 
+_DEFAULTS: dict[type, Callable[[], Any]] = {}
+
+
+def default_factory(msg_type: type) -> Callable[[], Any]:
+    """A function that returns what ``msg_type()`` returns (every field at its default), with
+    the slots set directly (generated once per class; its source is in its docstring).
+
+    ``msg_type()`` runs every property setter and builds every nested default message: 12-21 us
+    for a step response, made once per tick by every client. A class laid out otherwise (or
+    a default this does not know, e.g. a fixed-size array) gets ``msg_type`` itself.
+    """
+    found = _DEFAULTS.get(msg_type)
+    if found is None:
+        found = _DEFAULTS[msg_type] = _compile_default(msg_type)
+    return found
+
+
+def _compile_default(msg_type: type) -> Callable[[], Any]:
+    setters = slot_setters(msg_type)
+    if setters is None:
+        return msg_type
+    proto = msg_type()
+    consts: dict[str, Any] = {'_cls': msg_type, '_new': object.__new__, '_array': array.array,
+                              '_check': setters['_check_fields']}
+    lines = ['m = _new(_cls)', '_check(m, False)']
+    for name in msg_type.get_fields_and_field_types():  # type: ignore[attr-defined]
+        value = getattr(proto, name)
+        consts[f'_set_{name}'] = setters[f'_{name}']
+        if isinstance(value, array.array) and not value:
+            lines.append(f'_set_{name}(m, _array({value.typecode!r}))')
+        elif isinstance(value, list) and not value:
+            lines.append(f'_set_{name}(m, [])')
+        elif type(value) in (bool, int, float, str):
+            consts[f'_v_{name}'] = value
+            lines.append(f'_set_{name}(m, _v_{name})')
+        elif hasattr(type(value), 'get_fields_and_field_types'):
+            consts[f'_d_{name}'] = default_factory(type(value))
+            lines.append(f'_set_{name}(m, _d_{name}())')
+        else:
+            return msg_type
+    body = '\n'.join(f'    {line}' for line in [*lines, 'return m'])
+    source = f'def make():\n{body}\n'
+    exec(compile(source, f'<default {msg_type.__name__}>', 'exec'), consts)  # noqa: S102
+    make: Callable[[], Any] = consts['make']
+    make.__doc__ = f'A {msg_type.__name__} at its defaults.\n\n{source}'
+    return make
+
+
 def to_msg_reflective(obj: Any, msg_type: type, stamp_ns: int = 0) -> Any:
     """``to_msg`` by walking the field plan with setattr (the reference of the generated path)."""
     msg = msg_type()
