@@ -78,7 +78,8 @@ def test_worlds_convert_as_the_reflective_path(world: WorldState, stamp_ns: int)
 CDR_FRAMES = st.builds(
     CanFrame, arbitration_id=st.integers(0, 0x7FF), data=st.binary(max_size=8),
     is_extended_id=st.just(False),
-    sender=st.text(st.characters(blacklist_characters='\x00'), max_size=12),
+    sender=st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\x00'),
+                   max_size=12),
     tick=st.integers(0, 2 ** 64 - 1), queued_time_ns=st.integers(-2 ** 63, 2 ** 63 - 1),
     bus_time_ns=st.integers(-1, 2 ** 62)) | st.builds(
     CanFrame, arbitration_id=st.integers(0, 0x1FFFFFFF), data=st.binary(max_size=8),
