@@ -6,6 +6,8 @@ never a scored window). Prints per left-out capture the checked ids whose grid o
 their tolerances there, each with its period, early/late tolerance and the extra tolerance
 [ms] that its worst frame would have needed. This is the evidence for what a tolerance margin
 would have to be to carry over between captures (issue 12, closing note of ids-honest).
+Then, for the 200 replays ``simdat ids crossval --inject 200`` inserts there (seed 0), how
+many are flagged on ids with a checked grid and on ids without one.
 
 Run: bash -c '. tools/env.sh && python bench/crossval_margins.py'
 """
@@ -18,8 +20,10 @@ import numpy as np
 from common import ROOT, shared_data
 
 from simdat_ids.cli.train import benign_start
+from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.detection.training import calibrate_segments
+from simdat_ids.evaluation.crossval import with_injections
 from simdat_ids.rules import clock_offset
 from simdat_ids.rules.features import Features, codes
 
@@ -37,7 +41,8 @@ def main() -> int:
     segments = [benign_start(p, road / 'metadata.json', None) for p in logs]
     for held, log in enumerate(logs):
         rest = [s for j, s in enumerate(segments) if j != held]
-        grid = calibrate_segments(rest, profile).clock_offset
+        model = calibrate_segments(rest, profile)
+        grid = model.clock_offset
         assert grid is not None
         feat = Features.of(segments[held].frames)
         code = codes(feat.key, grid.keys)
@@ -58,6 +63,16 @@ def main() -> int:
             f'-{grid.early_tol_s[c] * 1e3:.1f}/+{grid.late_tol_s[c] * 1e3:.1f} ms): '
             f'+{w * 1e3:.2f} ms' for w, c in rows) or 'none'
         print(f'left out {Path(log).stem} ({int(grid.periodic.sum())} checked grids): {cells}')
+        rng = np.random.Generator(np.random.PCG64([0, held]))  # as crossval --seed 0
+        batch, mask = with_injections(segments[held].frames, 200, rng)
+        hit = np.zeros(len(batch), bool)
+        for col in Detector(profile, model).detect_columns(batch):
+            hit[col.frame_index] = True
+        c = codes(batch.key, grid.keys)
+        on_grid = (c >= 0) & grid.periodic[np.maximum(c, 0)]
+        print(f'  replays flagged: on ids with a grid {int((hit & mask & on_grid).sum())}/'
+              f'{int((mask & on_grid).sum())}, on ids without one '
+              f'{int((hit & mask & ~on_grid).sum())}/{int((mask & ~on_grid).sum())}')
     return 0
 
 
