@@ -100,3 +100,17 @@ def test_a_masqueraded_id_moves_its_frames_of_one_window_by_a_third_of_its_perio
     assert all(s.episodes == 3 and s.episodes_flagged == 3 for s in splits)
     assert all(0 < s.masqueraded_flagged <= s.masqueraded for s in splits)
     assert summary(splits)['masquerade_tpr'] > 0
+
+
+def test_bad_input_is_one_line(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from simdat_ids.cli import main as ids_main
+
+    assert ids_main(['crossval', str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f'error: {tmp_path}: no metadata.json (a ROAD capture folder)']
+    log = tmp_path / 'a.log'
+    log.write_text('(1.000000) can0 123#00\n')
+    assert ids_main(['crossval', str(log)]) == 2
+    assert 'give a ROAD folder, or LOGs with --labels or --train-until' in capsys.readouterr().err
+    assert ids_main(['crossval', str(tmp_path), '--inject', '-1']) == 2
+    assert '--inject and --masquerade: must be >= 0' in capsys.readouterr().err

@@ -74,6 +74,9 @@ def with_fit(profile: Profile, overrides: list[str]) -> Profile:
 
 def run(args: argparse.Namespace) -> int:
     """Print the splits; bad input raises (the CLI prints one line)."""
+    if args.inject < 0 or args.masquerade < 0:
+        raise InputError(f'--inject and --masquerade: must be >= 0, got {args.inject} and '
+                         f'{args.masquerade}')
     inputs = [Path(p) for p in args.inputs]
     labels: Path | None = Path(args.labels) if args.labels else None
     if len(inputs) == 1 and inputs[0].is_dir():
@@ -89,9 +92,6 @@ def run(args: argparse.Namespace) -> int:
     profile = with_fit(load_profile(args.profile), args.fit)
     segments = [benign_start(p, labels if args.train_until is None else None,
                              args.train_until) for p in inputs]
-    if args.inject < 0 or args.masquerade < 0:
-        raise InputError(f'--inject and --masquerade: must be >= 0, got {args.inject} and '
-                         f'{args.masquerade}')
     splits = leave_one_out(segments, profile, args.inject, args.seed, args.masquerade)
     total = summary(splits)
     if args.json:
