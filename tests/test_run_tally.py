@@ -56,3 +56,51 @@ def test_chunks_give_the_whole_run_figures(tmp_path: Path, attacks: list[dict[st
         assert summary is not None
         assert repr(summary) == whole, chunk
     assert repr(summarize_run(run_dir)) == whole
+
+
+def test_frames_out_of_bus_order_are_scored_whole(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """A recording whose frame times step back (not one the recorder writes: rewritten here
+    with two frames' bus times swapped) cannot be cut into chunks: summarize_recorded says
+    so and summarize_run scores the whole run."""
+    from dataclasses import replace
+
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    from simdat_ids.evaluation.sim_run import FRAMES_TOPIC
+    from simdat_vehicle.protocol.cdr_codec import shared_catalog
+
+    run_dir = _run(tmp_path, [])
+    capsys.readouterr()
+    (bag,) = sorted((run_dir / 'rosbag2').glob('*.mcap'))
+    store = shared_catalog()._store
+    with bag.open('rb') as stream:
+        records = list(make_reader(stream).iter_messages())
+    frames = [k for k, (_, c, _) in enumerate(records) if c.topic == FRAMES_TOPIC]
+    a, b = frames[40], frames[41]
+    msg_a = store.deserialize_cdr(records[a][2].data, records[a][0].name)
+    msg_b = store.deserialize_cdr(records[b][2].data, records[b][0].name)
+    assert msg_a.bus_time_ns < msg_b.bus_time_ns
+    swapped = {a: replace(msg_a, bus_time_ns=msg_b.bus_time_ns),
+               b: replace(msg_b, bus_time_ns=msg_a.bus_time_ns)}
+    with bag.open('wb') as stream:
+        writer = Writer(stream)
+        writer.start('ros2', 'simdat')
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        for k, (schema, channel, message) in enumerate(records):
+            if schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                            schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schemas[schema.id],
+                    channel.metadata)
+            data = (bytes(store.serialize_cdr(swapped[k], schema.name)) if k in swapped
+                    else message.data)
+            writer.add_message(channels[channel.id], message.log_time, data,
+                               message.publish_time, message.sequence)
+        writer.finish()
+    assert summarize_recorded(run_dir) is None
+    assert repr(summarize_run(run_dir)) == _whole(run_dir)
