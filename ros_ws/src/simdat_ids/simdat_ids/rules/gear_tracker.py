@@ -249,30 +249,14 @@ def fit_bits(w: float, lo: list[float], hi: list[float], feasible: int) -> int:
     return bits & feasible
 
 
-@dataclass
-class EventLists:
-    """The tracker's per-event inputs as plain lists (``EngineEvents`` plus each event's
-    bands, as ``bands``/``band_row`` give them): rows, time [ns], side, engine and wheel
-    speed [rad/s], coupled, reported and target gear index, the gears whose band holds the
-    engine speed (bitmask), the bands [rad/s]; with a shift cause: per event whether its
-    latest demand samples are new, the new samples' times [ns] and SI values (one list per
-    new event), and whether the check applies."""
-
-    rows: list[int]
-    time_ns: list[int]
-    side: list[int]
-    omega_eng: list[float]
-    omega_wheel: list[float]
-    coupled: list[bool]
-    reported: list[int]
-    target: list[int]
-    fits: list[int]
-    lo: list[list[float]]
-    hi: list[list[float]]
-    new: list[bool]
-    push_ns: list[list[int]]
-    push_v: list[list[float]]
-    active: list[bool]
+EventRow = tuple[int, int, int, float, float, bool, int, int, int, list[float], list[float],
+                 'list[int] | None', 'list[float] | None', bool]
+"""One engine event as the filter reads it (``EngineEvents`` plus its bands, as ``bands`` /
+``band_row`` give them): row, time [ns], side, engine and wheel speed [rad/s], coupled,
+reported and target gear index, the gears whose band holds the engine speed (bitmask), the
+bands' lower and upper bounds per gear [rad/s]; with a shift cause, the latest demand samples
+it pushes (times [ns] and SI values; None: the same sample times as the previous event's)
+and whether the check applies."""
 
 
 class GearFilter:
@@ -294,12 +278,12 @@ class GearFilter:
         return TrackerState(self.gears, self.transit, self.suspect, self.gear_key,
                             self.changed, self.cand, self.cand_since, self.demand.state())
 
-    def run(self, ev: EventLists, with_cause: bool,
+    def run(self, events: list[EventRow], with_cause: bool,
             collect: list[tuple[bool, float, list[float]]] | None = None
             ) -> tuple[list[int], list[float], list[bool], list[bool]]:
         """Filter the events in order: the violations' rows, residuals [rad/s], whether
         another gear than the reported one fits (medium) and whether no cause explains the
-        frame. ``with_cause``: judge the shift cause (``ev`` carries its inputs)."""
+        frame. ``with_cause``: judge the shift cause (the events carry its inputs)."""
         eng, tol, cause = self.eng, self.tol, self.cause
         n = len(eng.gear_ratios)
         full = (1 << n) - 1
@@ -316,43 +300,35 @@ class GearFilter:
         out_res: list[float] = []
         out_medium: list[bool] = []
         out_uncaused: list[bool] = []
-        t_l, side_l, coupled_l = ev.time_ns, ev.side, ev.coupled
-        rep_l, tgt_l, fit_l, lo_l, hi_l, w_l = (ev.reported, ev.target, ev.fits, ev.lo,
-                                                ev.hi, ev.omega_eng)
         if with_cause:
             assert cause is not None
-            new_l, push_ns, push_v, active_l = ev.new, ev.push_ns, ev.push_v, ev.active
-            pushed = 0
             # The lowest line of the tracked gears is the highest gear's (ratios fall).
-            ow_l = ev.omega_wheel
             ratios = eng.overall_ratios
             coast_max = cause.coast_max_radps
             extra = max(cause.noise_radps - tol, 0.0)
             min_strength = cause.min_strength
-        for k in range(len(t_l)):
-            t = t_l[k]
-            if with_cause and new_l[k]:
-                demand.push(push_ns[pushed], push_v[pushed], t)
-                pushed += 1
-            key = rep_l[k] * 64 + tgt_l[k] if has_gear else -1
+        for (row, t, side, w, ow, coupled, rep, tgt, fits, lo_k, hi_k, push_ns, push_v,
+             active) in events:
+            if with_cause and push_ns is not None:
+                assert push_v is not None
+                demand.push(push_ns, push_v, t)
+            key = rep * 64 + tgt if has_gear else -1
             if key != gear_key:
                 gear_key, changed = key, t
-            if not coupled_l[k]:
+            if not coupled:
                 gears, transit, suspect, cand = UNKNOWN, -1, 0, 0
                 continue
-            fits = fit_l[k]
             if has_gear:
-                rep = rep_l[k]
                 allowed = (1 << rep) if rep >= 0 else 0
             else:
                 allowed = full
             near = full if gears == UNKNOWN else _spread(gears, step, full)
             ok_bits = fits & allowed & near
             uncaused = False
-            if with_cause and gears != UNKNOWN and active_l[k]:
+            if with_cause and gears != UNKNOWN and active:
                 low = (gears & -gears).bit_length() - 1  # lowest tracked gear: highest line
-                above = w_l[k] > hi_l[k][low] + extra
-                line = ow_l[k] * ratios[gears.bit_length() - 1]
+                above = w > hi_k[low] + extra
+                line = ow * ratios[gears.bit_length() - 1]
                 if collect is not None:
                     collect.append((above, line, demand.at(t)))
                 elif above and line > coast_max:
@@ -378,28 +354,26 @@ class GearFilter:
                     gears, transit, suspect, cand = cand, -1, 0, 0
                 continue
             limit = -1 if uncaused else shift_ns
-            if has_gear and tgt_l[k] >= 0 and rep_l[k] >= 0:
+            if has_gear and tgt >= 0 and rep >= 0:
                 # A target-gear signal announces shifts: between lines only while one runs or
                 # settles (driveline shuffle) after the reported gears changed.
-                announced = tgt_l[k] != rep_l[k] or t - changed <= settle_ns
+                announced = tgt != rep or t - changed <= settle_ns
                 limit = (1 << 62) if announced else -1
             if limit >= 0:
-                lo_k, hi_k = lo_l[k], hi_l[k]
                 band_lo = min(lo_k[g] for g in range(n) if near >> g & 1)
                 band_hi = max(hi_k[g] for g in range(n) if near >> g & 1)
-                if band_lo <= w_l[k] <= band_hi and (transit < 0 or t - transit <= limit):
+                if band_lo <= w <= band_hi and (transit < 0 or t - transit <= limit):
                     if transit < 0:
                         transit = t
                     continue
             # Violation: keep the hypotheses; blame the side whose frame broke the coupling.
             if suspect == 0:
-                suspect = side_l[k]
-            if side_l[k] != suspect:
+                suspect = side
+            if side != suspect:
                 continue
-            lo_k, hi_k = lo_l[k], hi_l[k]
-            dist = min((max(lo_k[g] - w_l[k], w_l[k] - hi_k[g], 0.0) + tol
+            dist = min((max(lo_k[g] - w, w - hi_k[g], 0.0) + tol
                         for g in range(n) if near >> g & 1), default=math.inf)
-            out_rows.append(ev.rows[k])
+            out_rows.append(row)
             out_res.append(dist)
             out_medium.append(bool(has_gear and fits & near))
             out_uncaused.append(uncaused)
@@ -428,24 +402,24 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
     weights = (1 << np.arange(n)).astype(np.int64)
     fits = (inside * weights[None, :]).sum(axis=1).tolist() if n else [0] * idx.shape[0]
     cin = events.cause if cause is not None else None
-    new_l: list[bool] = []
-    push_ns: list[list[int]] = []
-    push_v: list[list[float]] = []
-    active_l: list[bool] = []
+    m = idx.shape[0]
+    push_ns: list[list[int] | None] = [None] * m
+    push_v: list[list[float] | None] = [None] * m
+    active: list[bool] = [False] * m
     if cin is not None:
         p_ns = cin.sample_ns[first:]
         # Events whose latest samples differ from the previous event's (the rest push none).
         new = np.ones(p_ns.shape[0], bool)
         new[1:] = (p_ns[1:] != p_ns[:-1]).any(axis=1)
-        new_l = new.tolist()
-        push_ns = p_ns[new].tolist()
-        push_v = cin.value[first:][new].tolist()
-        active_l = cin.active[first:].tolist()
-    ev = EventLists(events.rows[idx].tolist(), events.time_ns[idx].tolist(),
-                    events.side[idx].tolist(), w.tolist(), events.omega_wheel[idx].tolist(),
-                    events.coupled[idx].tolist(), events.reported[idx].tolist(),
-                    events.target[idx].tolist(), fits, lo.tolist(), hi.tolist(), new_l,
-                    push_ns, push_v, active_l)
+        for k, ns, v in zip(np.flatnonzero(new).tolist(), p_ns[new].tolist(),
+                            cin.value[first:][new].tolist(), strict=True):
+            push_ns[k], push_v[k] = ns, v
+        active = cin.active[first:].tolist()
+    ev: list[EventRow] = list(zip(
+        events.rows[idx].tolist(), events.time_ns[idx].tolist(), events.side[idx].tolist(),
+        w.tolist(), events.omega_wheel[idx].tolist(), events.coupled[idx].tolist(),
+        events.reported[idx].tolist(), events.target[idx].tolist(), fits, lo.tolist(),
+        hi.tolist(), push_ns, push_v, active, strict=True))
     gf = GearFilter(eng, tol, state, cause)
     out_rows, out_res, out_medium, out_uncaused = gf.run(ev, cin is not None, collect)
     verdicts = EngineVerdicts(np.array(out_rows, np.int64), np.array(out_res, float),

@@ -18,7 +18,7 @@ from simdat_ids.detection.alerts import RULE_KINEMATIC, SEVERITY_HIGH, SEVERITY_
 from simdat_ids.detection.profile import DecoupledState, Profile
 from simdat_ids.rules import gear_tracker, kinematic
 from simdat_ids.rules.frame_view import FrameView, ScalarSignal
-from simdat_ids.rules.gear_tracker import EventLists, GearFilter, TrackerState
+from simdat_ids.rules.gear_tracker import EventRow, GearFilter, TrackerState
 from simdat_ids.rules.kinematic import KinematicModel
 from simdat_ids.rules.periodicity_stream import AlertRow
 
@@ -60,7 +60,7 @@ class KinematicStream:
                        and self._eng is not None else None)
         self._filter = (GearFilter(self._eng, self._tol, TrackerState(), self._cause_model)
                         if self._eng is not None else None)
-        self._ev = self._new_events()
+        self._ev: list[EventRow] = []
         self._band_key: tuple[float, float] | None = None  # (speed, accel) of the last bands
         self._band: tuple[list[float], list[float], int] = ([], [], 0)
         self._last_ns: list[int] | None = None  # the previous event's demand sample times
@@ -149,30 +149,27 @@ class KinematicStream:
                                              or self._decoupled(eng.neutral, t, age))
         coupled = fresh and speed >= eng.min_speed_mps and not decoupled
         omega_wheel = speed / eng.tyre_radius_m
-        ev = self._ev
-        ev.rows.append(f.row)
-        ev.time_ns.append(t)
-        ev.side.append(gear_tracker.SIDE_ENGINE if engine else gear_tracker.SIDE_WHEEL)
-        ev.omega_eng.append(omega)
-        ev.omega_wheel.append(omega_wheel)
-        ev.coupled.append(coupled)
-        ev.reported.append(self._gear(eng.gear, t, age) if eng.gear is not None else -1)
-        ev.target.append(self._gear(eng.target_gear, t, age)
-                         if eng.target_gear is not None else -1)
         if (speed, accel) != self._band_key:  # events between wheel frames share their bands
             self._band_key = (speed, accel)
             self._band = gear_tracker.band_row(eng, omega_wheel, speed, self._tol, accel,
                                                self._ratios)
         lo, hi, feasible = self._band
-        ev.fits.append(gear_tracker.fit_bits(omega, lo, hi, feasible))
-        ev.lo.append(lo)
-        ev.hi.append(hi)
+        push_ns = push_v = None
+        active = False
         if self._cause is not None:
-            self._cause_inputs(t)
+            push_ns, push_v, active = self._cause_inputs(t)
+        self._ev.append((f.row, t, gear_tracker.SIDE_ENGINE if engine
+                         else gear_tracker.SIDE_WHEEL, omega, omega_wheel, coupled,
+                         self._gear(eng.gear, t, age) if eng.gear is not None else -1,
+                         self._gear(eng.target_gear, t, age)
+                         if eng.target_gear is not None else -1,
+                         gear_tracker.fit_bits(omega, lo, hi, feasible), lo, hi, push_ns,
+                         push_v, active))
         if self._rate_on and eng.engine_speed in phys:
             self._engine_rate(f)
 
-    def _cause_inputs(self, t: int) -> None:
+    def _cause_inputs(self, t: int
+                      ) -> tuple[list[int] | None, list[float] | None, bool]:
         cause = self._cause
         assert cause is not None
         times, values, active = [], [], True
@@ -190,16 +187,11 @@ class KinematicStream:
         if active and mode is not None:
             ok, v = self._age_ok(mode.signal, t, mode.max_age_s)
             active = ok and v in mode.values
-        ev = self._ev
         # A batch's first event pushes its samples; later ones only when their times differ
         # from the previous event's (gear_tracker.track).
         new = self._last_ns is None or times != self._last_ns
         self._last_ns = times
-        ev.new.append(new)
-        if new:
-            ev.push_ns.append(times)
-            ev.push_v.append(values)
-        ev.active.append(active)
+        return (times, values, active) if new else (None, None, active)
 
     def _wheel_accel(self, t: int, v: float) -> None:
         hist = self._w_hist
@@ -278,10 +270,6 @@ class KinematicStream:
         if rate > rtol:
             out.append((f.row, RULE_KINEMATIC, detail, rate, rtol, SEVERITY_HIGH))
 
-    @staticmethod
-    def _new_events() -> EventLists:
-        return EventLists([], [], [], [], [], [], [], [], [], [], [], [], [], [], [])
-
     @property
     def tracker(self) -> TrackerState:
         """The gear tracker's state as carried between feeds."""
@@ -289,14 +277,14 @@ class KinematicStream:
 
     def begin_batch(self) -> None:
         """Start a batch: no events collected yet."""
-        self._ev = self._new_events()
+        self._ev = []
         self._rate_alerts = []
         self._last_ns = None
 
     def end_batch(self, out: list[AlertRow]) -> None:
         """Track the batch's engine events (carrying the filter's state) and add the alerts."""
         out.extend(self._rate_alerts)
-        if self._filter is None or not self._ev.rows:
+        if self._filter is None or not self._ev:
             return
         tol = self._tol
         with_cause = self._cause is not None and self._cause_model is not None
