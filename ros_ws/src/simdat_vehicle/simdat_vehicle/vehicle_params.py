@@ -263,6 +263,8 @@ class TorqueConverterParams(ConfigModel):
     lockup_on_speed_kmh: Positive
     lockup_off_speed_kmh: Positive
     """Lock-up hysteresis: closes above the on speed, opens below the off speed."""
+    lockup_engagement_s: Positive
+    """Time the closing lock-up clutch slips before it couples [s] (controlled apply)."""
     slip_time_constant_s: Positive
 
     @model_validator(mode='after')

@@ -110,3 +110,34 @@ def test_determinism():
     again = cycle_drive.drive(PARAMS, dc.NEDC, DT)
     assert repr(again.outputs) == repr(NEDC.outputs)
     assert not math.isnan(sum(o.fuel_rate_kgps for o in NEDC.outputs))
+
+
+def test_lockup_closes_as_a_controlled_slip():
+    # Cruising at 60 km/h (above the lock-up line) with the engine 100 rad/s above the
+    # turbine, lock-up open: it closes, and the slip speed falls linearly to 0 over
+    # lockup_engagement_s, not in one tick.
+    speed = 60.0 / 3.6
+    state = pt.initial_state(PARAMS, speed)
+    gear = state.transmission.gear
+    kin = speed / VEHICLE.body.tyre_rolling_radius_m * TRANS.overall_ratio(gear)
+    state = pt.PowertrainModelState(state.transmission, kin + 100.0)
+    ticks = round(TC.lockup_engagement_s / DT)
+    slip_speeds = []
+    for k in range(ticks + 3):
+        state, out = pt.step(PARAMS, state, pt.PowertrainInputs(speed, 0.0, tick=k), DT)
+        assert state.lockup_engaged and out.gear == gear and not out.shift_in_progress
+        slip_speeds.append(state.base_engine_speed_radps - kin)
+    expected = [100.0 * max(1.0 - (k + 1) / ticks, 0.0) for k in range(ticks + 3)]
+    np.testing.assert_allclose(slip_speeds, expected, atol=1e-9)
+    assert slip_speeds[ticks - 2] > 0.0 and slip_speeds[ticks - 1] == 0.0
+
+
+@pytest.mark.parametrize('run', [WLTC, NEDC], ids=['wltc', 'nedc'])
+def test_no_tick_outside_a_shift_needs_more_torque_than_the_engine_has(run):
+    # J dw/dt of the engine between ticks. Out of a shift (in one, the shifting clutches
+    # absorb the speed change) it stays within the engine's peak torque: lock-up closing
+    # at once dropped the engine up to 1710 rpm in a tick (2241 Nm on rav4_scenario.yaml).
+    speed = np.array([o.engine_speed_radps for o in run.outputs])
+    shifting = np.array([o.shift_in_progress for o in run.outputs])
+    torque = VEHICLE.engine.inertia_kgm2 * np.abs(np.diff(speed)) / DT
+    assert torque[~shifting[1:]].max() <= max(VEHICLE.engine.full_load_torque_nm)

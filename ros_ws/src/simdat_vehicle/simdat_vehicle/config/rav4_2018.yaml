@@ -78,6 +78,15 @@ torque_converter:
   lockup_min_gear: 3                    # [est] lock-up (Toyota "flex lock-up") from 3rd up
   lockup_on_speed_kmh: 35.0             # [est]
   lockup_off_speed_kmh: 28.0            # [est] hysteresis
+  # Lock-up closes as a controlled slip, not at once: the TCM raises the lock-up apply
+  # pressure gradually through a half-clutch state until it couples (Nissan/Infiniti A/T
+  # service manual, "Smooth Lock-up Control", e.g. 2008 Infiniti EX35; Volvo TCM: lock-up
+  # solenoid driven linearly). No published U760E engagement time was found, so [est], within
+  # two bounds: >= J dw / T_max = 0.25 x 179 rad/s / 233 Nm = 0.19 s for the largest slip
+  # speed at lock-up on rav4_scenario.yaml (bench/rav4_shift_rate.py), and well under the 10 s
+  # of > 100 rpm slip after a lock-up command at which an OBD monitor sets P0741 (Saab 9-3
+  # A/T service data).
+  lockup_engagement_s: 1.0              # [est] slip speed falls linearly to 0 over this time
   slip_time_constant_s: 0.2             # [est] engine + pump settling while the converter slips
 brake:
   front_piston_diameter_m: 0.060        # [est] single-piston floating caliper, compact SUV

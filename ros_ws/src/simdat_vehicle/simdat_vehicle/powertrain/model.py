@@ -17,7 +17,11 @@ Launch device, one of two (vehicle preset):
 - a torque converter with lock-up clutch (the RAV4's U760E). Open, the engine runs at the
   pump speed that passes the turbine torque (torque_converter.solve), at least idle, and
   delivers the pump torque T_t / TR; the slip is 1 - SR. Locked (speed and gear above the
-  lock-up line, with hysteresis), the engine is coupled, slip 0.
+  lock-up line, with hysteresis), the engine is coupled, slip 0. Lock-up engages as a
+  controlled slip (the apply pressure rises over lockup_engagement_s): the slip speed
+  w_e - w_kinematic left when it closes falls linearly to 0 over that time, so the engine
+  speed changes by (slip speed) / lockup_engagement_s, not all in one tick. Opening, the
+  engine settles on the converter's point with slip_time_constant_s (first order).
 
 Gear choice, one of two (transmission section): by cost (eq. 2) or by a shift schedule of
 speed/pedal lines; either passes through the shift governor (transmission.govern).
@@ -63,6 +67,10 @@ class PowertrainModelState:
     """Engine speed without the shuffle oscillation (the integrator's state)."""
     lockup_engaged: bool = False
     """The converter's lock-up clutch is closed (converter presets only)."""
+    lockup_engagement_left_s: float = 0.0
+    """Time left until the closing lock-up clutch stops slipping [s]; 0 once coupled."""
+    lockup_slip_bound_radps: float = 0.0
+    """Largest slip speed the closing lock-up clutch still allows [rad/s]; 0 once coupled."""
 
 
 def make_params(vehicle: VehicleParams) -> PowertrainParams:
@@ -162,6 +170,31 @@ def _next_lockup(params: PowertrainParams, state: PowertrainModelState, speed_mp
     return speed_mps >= tc.lockup_on_speed_kmh / 3.6
 
 
+def _engaging_speed_radps(engagement_s: float, state: PowertrainModelState,
+                          kinematic_speed: float, dt_s: float) -> tuple[float, float, float]:
+    """(engine speed [rad/s], engagement time left [s], slip bound [rad/s]), lock-up closed.
+
+    Closing (the tick it is commanded), the slip speed |w_e - w_kinematic| sets a bound that
+    then falls linearly to 0 over ``engagement_s`` (the apply pressure's ramp). Each tick the
+    slip speed decays at that same rate, (bound) / (time left), towards 0 and never exceeds
+    the bound, so the clutch couples after exactly ``engagement_s`` and the engine speed moves
+    by at most the turbine's own change plus bound * dt / engagement_s per tick, also when a
+    shift moves the turbine meanwhile. Coupled: w_e = w_kinematic.
+    """
+    if state.lockup_engaged:
+        left, bound = state.lockup_engagement_left_s, state.lockup_slip_bound_radps
+    else:
+        left = engagement_s
+        bound = abs(state.base_engine_speed_radps - kinematic_speed)
+    if left <= 0.0 or bound <= 0.0:
+        return kinematic_speed, 0.0, 0.0
+    left_next = left - dt_s if left - dt_s > 1e-9 else 0.0  # no sliver tick from rounding
+    bound_next = bound * left_next / left
+    slip_speed = state.base_engine_speed_radps - kinematic_speed
+    size = min(max(abs(slip_speed) - (bound - bound_next), 0.0), bound_next)
+    return kinematic_speed + math.copysign(size, slip_speed), left_next, bound_next
+
+
 def step(
     params: PowertrainParams,
     state: PowertrainModelState,
@@ -208,6 +241,7 @@ def step(
     kinematic_speed = wheel_speed * ratio
     previous = state.base_engine_speed_radps
     lockup = _next_lockup(params, state, speed_mps, tstate.gear)
+    engagement_left = slip_bound = 0.0
 
     tc = vehicle.torque_converter
     if tc is not None:
@@ -227,10 +261,15 @@ def step(
             target = max(kinematic_speed * tc.coast_speed_ratio, engine.idle_speed_radps)
             pump_torque = clutch_torque if target > engine.idle_speed_radps else 0.0
             slip = 1.0 - kinematic_speed / target if target > 0.0 else 0.0
-        alpha = 1.0 - math.exp(-dt_s / tc.slip_time_constant_s)
-        engine_speed = target if lockup else previous + alpha * (target - previous)
-        if not lockup and engine_speed > 0.0:
-            slip = 1.0 - min(kinematic_speed / engine_speed, 1.0)
+        if lockup:
+            engine_speed, engagement_left, slip_bound = _engaging_speed_radps(
+                tc.lockup_engagement_s, state, kinematic_speed, dt_s)
+            slip = 1.0 - min(kinematic_speed / engine_speed, 1.0) if engine_speed > 0.0 else 0.0
+        else:
+            alpha = 1.0 - math.exp(-dt_s / tc.slip_time_constant_s)
+            engine_speed = previous + alpha * (target - previous)
+            if engine_speed > 0.0:
+                slip = 1.0 - min(kinematic_speed / engine_speed, 1.0)
         clutch_torque = pump_torque
     else:
         assert launch is not None
@@ -283,4 +322,6 @@ def step(
         demand_saturated=saturated,
     )
     return PowertrainModelState(transmission=tstate, base_engine_speed_radps=engine_speed,
-                                lockup_engaged=lockup), outputs
+                                lockup_engaged=lockup,
+                                lockup_engagement_left_s=engagement_left,
+                                lockup_slip_bound_radps=slip_bound), outputs
