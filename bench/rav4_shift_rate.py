@@ -6,7 +6,10 @@ does) and prints every rate-limit alert of the whole drive, with the powertrain 
 recorded in the ticks around it (engine speed, converter slip, gear -> target gear, shift in
 progress, throttle) and the torque the engine would need for that speed change,
 J * d(omega)/dt with the preset's engine inertia. Evidence for which side is wrong, the
-vehicle model or the profile (issue 12 note of ids-honest).
+vehicle model or the profile (issue 12 note of ids-honest). Then the drive's largest tick-to-
+tick J * d(omega)/dt, in and out of shifts, against the engine's peak full-load torque: with
+the lock-up closing as a controlled slip (rav4_2018.yaml lockup_engagement_s) no tick outside
+a shift needs more than the engine has.
 
 Run: bash -c '. tools/env.sh && python bench/rav4_shift_rate.py'
 """
@@ -53,11 +56,20 @@ def main() -> int:
     alerts = [a for a in detector.detect(frames) if 'rate' in a.detail]
     preset = yaml.safe_load((VEHICLE / 'rav4_2018.yaml').read_text())
     inertia = _find(preset, 'inertia_kgm2')
+    peak_nm = max(preset['engine']['full_load_torque_nm'])
+    limit = yaml.safe_load(packaged('rav4_profile.yaml').read_text())['kinematic']['engine'][
+        'max_engine_accel_rpm_per_s']
     t_s = np.array(states['time_ns']) * 1e-9
     rpm = np.array(states['powertrain_engine_speed_radps']) * 60 / (2 * math.pi)
-    print(f'{len(alerts)} rate-limit alerts on the 120 s benign drive (limit '
-          f'{alerts[0].threshold if alerts else float("nan"):.0f} rad/s^2); engine inertia '
-          f'{inertia} kg m^2 (rav4_2018.yaml)')
+    print(f'{len(alerts)} rate-limit alerts on the 120 s benign drive (limit {limit:.0f} '
+          f'rpm/s, rav4_profile.yaml); engine inertia {inertia} kg m^2 (rav4_2018.yaml)')
+    torque = inertia * np.diff(rpm) * 2 * math.pi / 60 / np.diff(t_s)
+    shifting = np.array(states['powertrain_shift_in_progress'][1:], bool)
+    for name, mask in (('outside shifts', ~shifting), ('in shifts', shifting)):
+        k = int(np.argmax(np.where(mask, np.abs(torque), -1.0)))
+        above = int((mask & (np.abs(torque) > peak_nm)).sum())
+        print(f'largest |J dw/dt| {name}: {abs(torque[k]):.0f} Nm at {t_s[k + 1]:.2f} s; ticks '
+              f'above the engine peak {peak_nm:.0f} Nm: {above}')
     for a in alerts:
         i = int(np.searchsorted(t_s, a.time_ns * 1e-9))
         print(f'alert at {a.time_ns * 1e-9:.3f} s: {a.residual:.0f} rad/s^2')
