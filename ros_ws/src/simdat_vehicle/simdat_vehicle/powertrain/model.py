@@ -70,7 +70,8 @@ class PowertrainModelState:
     lockup_engagement_left_s: float = 0.0
     """Time left until the closing lock-up clutch stops slipping [s]; 0 once coupled."""
     lockup_slip_bound_radps: float = 0.0
-    """Largest slip speed the closing lock-up clutch still allows [rad/s]; 0 once coupled."""
+    """Largest slip speed w_e - w_turbine the closing lock-up clutch still allows, signed
+    [rad/s]; 0 once coupled."""
 
 
 def make_params(vehicle: VehicleParams) -> PowertrainParams:
@@ -174,24 +175,26 @@ def _engaging_speed_radps(engagement_s: float, state: PowertrainModelState,
                           kinematic_speed: float, dt_s: float) -> tuple[float, float, float]:
     """(engine speed [rad/s], engagement time left [s], slip bound [rad/s]), lock-up closed.
 
-    Closing (the tick it is commanded), the slip speed |w_e - w_kinematic| sets a bound that
-    then falls linearly to 0 over ``engagement_s`` (the apply pressure's ramp). Each tick the
-    slip speed decays at that same rate, (bound) / (time left), towards 0 and never exceeds
-    the bound, so the clutch couples after exactly ``engagement_s`` and the engine speed moves
-    by at most the turbine's own change plus bound * dt / engagement_s per tick, also when a
-    shift moves the turbine meanwhile. Coupled: w_e = w_kinematic.
+    Closing (the tick it is commanded), the slip speed w_e - w_kinematic sets a bound (with
+    its sign) that then falls linearly to 0 over ``engagement_s`` (the apply pressure's ramp).
+    Each tick the slip speed decays at that same rate, (bound) / (time left), towards 0 and
+    never exceeds the bound, so the clutch couples after at most ``engagement_s`` and the
+    engine speed moves by at most the turbine's own change plus bound * dt / engagement_s per
+    tick, also when a shift moves the turbine meanwhile. The clutch only drags the engine
+    towards the turbine: once a shift carries the turbine past the engine (the slip speed
+    changes sign), it is coupled. Coupled: w_e = w_kinematic.
     """
     if state.lockup_engaged:
         left, bound = state.lockup_engagement_left_s, state.lockup_slip_bound_radps
     else:
         left = engagement_s
-        bound = abs(state.base_engine_speed_radps - kinematic_speed)
-    if left <= 0.0 or bound <= 0.0:
+        bound = state.base_engine_speed_radps - kinematic_speed
+    slip_speed = state.base_engine_speed_radps - kinematic_speed
+    if left <= 0.0 or slip_speed * bound <= 0.0:
         return kinematic_speed, 0.0, 0.0
     left_next = left - dt_s if left - dt_s > 1e-9 else 0.0  # no sliver tick from rounding
     bound_next = bound * left_next / left
-    slip_speed = state.base_engine_speed_radps - kinematic_speed
-    size = min(max(abs(slip_speed) - (bound - bound_next), 0.0), bound_next)
+    size = min(max(abs(slip_speed) - abs(bound - bound_next), 0.0), abs(bound_next))
     return kinematic_speed + math.copysign(size, slip_speed), left_next, bound_next
 
 
