@@ -236,8 +236,9 @@ def test_rav4_masquerade_caught(rav4_runs: dict[str, SimRun],
 
 def test_rav4_shift_cause_quiet_on_benign_drives(rav4: tuple[Profile, Model, dict[str, SimRun]]
                                                  ) -> None:
-    """The shift cause's own false-positive rate on the benign test drives is 0 (other
-    kinematic alerts there are the rate limit's, which the simulated shifts exceed)."""
+    """The shift cause's own false-positive rate on the benign test drives is 0, and so is
+    the whole engine coupling's (until session 5 the rate limit fired where the simulated
+    lock-up closed in one tick: 5 alerts on seed 2)."""
     profile, model, drives = rav4
     cause = model.kinematic.shift_cause
     assert cause is not None
@@ -250,6 +251,7 @@ def test_rav4_shift_cause_quiet_on_benign_drives(rav4: tuple[Profile, Model, dic
         print(f'RAV4 benign {name}: {len(kin)} kinematic alerts, {len(uncaused)} shift-cause '
               f'alerts over {len(run.frames)} frames')
         assert uncaused == []
+        assert kin == []
 
 
 @pytest.mark.parametrize('case', ['ramp_0.5s_to_6500', 'ramp_1s_to_3rd'])
