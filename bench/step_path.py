@@ -19,8 +19,9 @@ then pushed again through each piece of the DDS path on their own, one process, 
   SingleThreadedExecutor, so the executor's share is measured directly.
 
 The frames travel as the graph sends them to SimDAT-AV's own clients: as the .srv's rx_*/tx_*
-columns (``frame_columns``); ``--classic`` measures the CanFrame[] form (what an outside
-client gets) instead.
+columns (``frame_columns``) to the clients that take every frame (the bus, the ids), as
+CanFrame[] to the others; ``--classic`` measures CanFrame[] for every client (what an outside
+client gets).
 
 Figures are CPU microseconds per tick (``time.process_time``; mean over the run's ticks).
 What bench/lockstep.py's ``cpu ms/tick`` of a process has beyond its pieces here is the DDS
@@ -44,7 +45,13 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.serialization import deserialize_message, serialize_message
 
 from simdat_supervisor.lockstep.engine import InProcessTransport
-from simdat_supervisor.ros.transport import RequestCache, ack_result, fill_request, service_class
+from simdat_supervisor.ros.transport import (
+    RequestCache,
+    ack_result,
+    columns_pay,
+    fill_request,
+    service_class,
+)
 from simdat_supervisor.run.clients import client_specs, default_clients
 from simdat_supervisor.run.session import RunConfig, client_params, execute_run, load_run_scenario
 from simdat_vehicle.protocol.step import SequencedClient, StepRequest, StepResult
@@ -100,12 +107,13 @@ def _pieces(config: RunConfig, recorded: _Recording, columns: bool) -> dict[str,
     srv = {s.name: service_class(s.service_type) for s in specs}
     state_types = {s.name: message_class(s.state_type) for s in specs}
     messages = {s.name: srv[s.name].Request() for s in specs}
+    form = {s.name: columns and columns_pay(s) for s in specs}   # as RosTransport sends
 
     def fill() -> None:
         for requests, _ in ticks:
             cache = RequestCache()
             for spec in specs:
-                fill_request(messages[spec.name], requests[spec.name], cache, columns)
+                fill_request(messages[spec.name], requests[spec.name], cache, form[spec.name])
 
     # Messages of every tick, kept, for the pieces after them.
     request_msgs: dict[str, list[Any]] = {s.name: [] for s in specs}
@@ -114,7 +122,7 @@ def _pieces(config: RunConfig, recorded: _Recording, columns: bool) -> dict[str,
         for spec in specs:
             msg = srv[spec.name].Request()
             request_msgs[spec.name].append(fill_request(msg, requests[spec.name], cache,
-                                                        columns))
+                                                        form[spec.name]))
     request_bytes = {name: [serialize_message(m) for m in msgs]
                      for name, msgs in request_msgs.items()}
     response_msgs: dict[str, list[Any]] = {s.name: [] for s in specs}
@@ -126,7 +134,7 @@ def _pieces(config: RunConfig, recorded: _Recording, columns: bool) -> dict[str,
                                                .scenario_digest)
             response_msgs[spec.name].append(fill_response(
                 response, results[spec.name], state_types[spec.name],
-                requests[spec.name].time_ns, columns))
+                requests[spec.name].time_ns, form[spec.name]))
     response_bytes = {name: [serialize_message(m) for m in msgs]
                       for name, msgs in response_msgs.items()}
 
@@ -158,7 +166,7 @@ def _pieces(config: RunConfig, recorded: _Recording, columns: bool) -> dict[str,
                 core.step(r) for r in converted], n),
             'fill_response': _cpu_us(lambda name=name: [
                 fill_response(srv[name].Response(), results[name], state_types[name],
-                              requests[name].time_ns, columns)
+                              requests[name].time_ns, form[name])
                 for requests, results in ticks], n),
             'serialize response': _cpu_us(lambda name=name: [
                 serialize_message(m) for m in response_msgs[name]], n),
@@ -216,7 +224,7 @@ def measure(scenario: Path = SCENARIO, duration_s: float = 4.0,
             for label, make in (('lean', LeanExecutor), ('stock', SingleThreadedExecutor))}
     pieces.pop('srv')
     return {'scenario': scenario.name, 'duration_s': duration_s,
-            'frames': 'columns' if columns else 'CanFrame[]', **pieces,
+            'frames': 'columns to the bus and the ids' if columns else 'CanFrame[]', **pieces,
             'round_trip_us': round_trips}
 
 

@@ -90,6 +90,14 @@ def service_class(type_name: str) -> Any:
     return getattr(importlib.import_module(f'{package}.srv'), name)
 
 
+def columns_pay(spec: ClientSpec) -> bool:
+    """Whether a client that reads the frame_columns form is sent it: only one that takes
+    every frame (the bus, the ids). With a filtered handful, the 16 arrays cost more than the
+    frame objects they save (bench/step_path.py: the bus 76 -> 32 us per request, the brake
+    29 -> 31)."""
+    return spec.rx_ids is None
+
+
 class RosTransport:
     """Sends REQUEST(k) to every client concurrently and waits for all Ack(c, k).
 
@@ -115,11 +123,9 @@ class RosTransport:
             for spec in specs}
         self._messages: dict[str, Any] = {}   # one request message per client, reused
         # Clients whose frame_columns parameter read true (check_scenarios); an outside node
-        # gets CanFrame[]. Only a client that takes every frame (the bus, the ids) is sent
-        # columns: with a filtered handful, 16 arrays cost more than the frame objects they
-        # save (bench/step_path.py: the bus 76 -> 32 us per request, the brake 29 -> 31).
+        # gets CanFrame[]. Of those, only the ones columns pay for (columns_pay).
         self.columnar: frozenset[str] = frozenset()
-        self._columns = {spec.name: spec.rx_ids is None for spec in specs}
+        self._columns = {spec.name: columns_pay(spec) for spec in specs}
 
     def missing_services(self) -> list[str]:
         """Clients whose step service is not available yet."""
