@@ -23,11 +23,10 @@ it joins the wait set, and is taken, at most every ``EVENT_POLL_S`` (the latest 
 depth 1 keeps no other). A node's ROS time so follows /clock within ``EVENT_POLL_S`` of wall
 time, idle or busy; no model reads it (time travels in the step request). Taking /clock on
 every wake, as before, cost a take from shared memory and TimeSource's callback once a tick
-in every process: 45-80 us CPU per tick each, 0.4 ms of the graph's ~6 ms (measured with
-per-section thread CPU timers, not committed). A callback
-that returns a coroutine (``async def``), QoS events and ``create_task`` work still run as
-rclpy Tasks. The pattern is the one of rclpy's own ``wait_for_message``: ``_rclpy.WaitSet``
-from ``rclpy.impl.implementation_singleton``.
+in every process: 45-80 us CPU per tick each (per-section thread CPU timers, one-off, not
+committed). A callback that returns a coroutine (``async def``), QoS events and
+``create_task`` work still run as rclpy Tasks. The pattern is the one of rclpy's own
+``wait_for_message``: ``_rclpy.WaitSet`` from ``rclpy.impl.implementation_singleton``.
 
 Single-threaded only: callbacks run one after the other in the thread that spins, so callback
 groups never overlap. ``SIMDAT_EXECUTOR=single`` (or ``events``) selects rclpy's executors
