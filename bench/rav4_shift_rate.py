@@ -9,7 +9,9 @@ J * d(omega)/dt with the preset's engine inertia. Evidence for which side is wro
 vehicle model or the profile (issue 12 note of ids-honest). Then the drive's largest tick-to-
 tick J * d(omega)/dt, in and out of shifts, against the engine's peak full-load torque: with
 the lock-up closing as a controlled slip (rav4_2018.yaml lockup_engagement_s) no tick outside
-a shift needs more than the engine has.
+a shift needs more than the engine has. Last, the shifts, the skip upshifts and the shifts
+undone within 0.5 s of their end (2->4 then 4->3): a shift-schedule artefact, left open (see
+/work/notes/s5/lockup.md).
 
 Run: bash -c '. tools/env.sh && python bench/rav4_shift_rate.py'
 """
@@ -20,6 +22,7 @@ import math
 import sys
 import tempfile
 import warnings
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +73,7 @@ def main() -> int:
         above = int((mask & (np.abs(torque) > peak_nm)).sum())
         print(f'largest |J dw/dt| {name}: {abs(torque[k]):.0f} Nm at {t_s[k + 1]:.2f} s; ticks '
               f'above the engine peak {peak_nm:.0f} Nm: {above}')
+    _print_shifts(t_s, states)
     for a in alerts:
         i = int(np.searchsorted(t_s, a.time_ns * 1e-9))
         print(f'alert at {a.time_ns * 1e-9:.3f} s: {a.residual:.0f} rad/s^2')
@@ -82,6 +86,29 @@ def main() -> int:
                   f'shift {int(states["powertrain_shift_in_progress"][j])}  throttle '
                   f'{states["powertrain_throttle"][j]:.2f}  J dw/dt {torque:7.0f} Nm')
     return 0
+
+
+def _print_shifts(t_s: np.ndarray, states: dict[str, list]) -> None:
+    """Shifts, skip upshifts, and shifts reversed within 0.5 s of a shift's end."""
+    gear, target = states['powertrain_gear'], states['powertrain_target_gear']
+    shifting = states['powertrain_shift_in_progress']
+    throttle = states['powertrain_throttle']
+    shifts: list[tuple[float, float, int, int]] = []  # (start s, end s, from, to)
+    start, dropped = -1, 0
+    for k, now in enumerate(shifting):
+        if now and start < 0:
+            start = k
+        elif not now and start >= 0:
+            shifts.append((t_s[start], t_s[k], gear[start], target[start]))
+            start = -1
+            dropped += throttle[k] == 0.0 and throttle[k - 1] > 0.1  # closed at the end tick
+    skips = sum(b - a > 1 for _, _, a, b in shifts)
+    undone = [f'{s0:.2f} s {a}->{b} then {c}->{d}'
+              for (s0, e0, a, b), (s1, _, c, d) in pairwise(shifts)
+              if s1 - e0 <= 0.5 and (b - a) * (d - c) < 0]
+    print(f'{len(shifts)} shifts, {skips} skip upshifts, {len(undone)} reversed within 0.5 s of '
+          f'the end: {", ".join(undone) or "none"}; throttle closing to 0 at the end tick of '
+          f'{dropped}')
 
 
 def _find(doc: object, key: str) -> float:
