@@ -141,3 +141,25 @@ def test_no_tick_outside_a_shift_needs_more_torque_than_the_engine_has(run):
     shifting = np.array([o.shift_in_progress for o in run.outputs])
     torque = VEHICLE.engine.inertia_kgm2 * np.abs(np.diff(speed)) / DT
     assert torque[~shifting[1:]].max() <= max(VEHICLE.engine.full_load_torque_nm)
+
+
+def test_closing_lockup_couples_when_a_shift_carries_the_turbine_past_the_engine():
+    # The clutch only pulls the engine towards the turbine: a downshift that raises the
+    # turbine above the engine mid-engagement couples it (the engine never trails the turbine
+    # under the closed lock-up), and no tick moves the engine by more than the turbine's own
+    # change plus the bound's fall.
+    speed = 60.0 / 3.6
+    state = pt.initial_state(PARAMS, speed)
+    turbine = 300.0
+    state = pt.PowertrainModelState(state.transmission, turbine + 50.0)
+    fall = 50.0 * DT / TC.lockup_engagement_s
+    for k in range(40):
+        previous = state.base_engine_speed_radps
+        step = 0.0 if k < 5 else 8.0  # rad/s per tick once the "shift" moves the turbine
+        turbine += step
+        speed_radps, left, bound = pt._engaging_speed_radps(
+            TC.lockup_engagement_s, state, turbine, DT)
+        assert speed_radps >= turbine - 1e-9
+        assert abs(speed_radps - previous) <= step + fall + 1e-9
+        state = pt.PowertrainModelState(state.transmission, speed_radps, True, left, bound)
+    assert state.base_engine_speed_radps == turbine and state.lockup_slip_bound_radps == 0.0
