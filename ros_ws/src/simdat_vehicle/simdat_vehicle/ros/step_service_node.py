@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -259,6 +260,12 @@ def run_client_node(name: str, service_type: Any, state_msg_type: Any,
         if rclpy.ok() and not interrupted:
             raise
     finally:
+        # Shutting down already: a second SIGINT (the graph runner signals the nodes it finds
+        # still alive after a terminal's Ctrl-C reached the group) must not break the cleanup
+        # with a traceback. SIGTERM and SIGKILL still end a stuck process. Only as the process
+        # entry point: a caller passing args owns its signal handlers.
+        if args is None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         executor.shutdown()
         close = getattr(node.core, 'close', None)
         if close is not None:  # a core holding an OS resource (the Live Mode CAN socket)
