@@ -15,8 +15,9 @@ Lengths include the 3-bit intermission, as in Linux ``can_frame_bits()`` and Dav
 (extended). That upper bound, ``floor((g + 8n - 1) / 4)`` stuff bits, is not reached by real
 frames (the fixed control bits and the CRC break the worst-case pattern); it remains a bound.
 
-Everything here is pure and cached by frame content, because the forensic bus asks for the same
-lengths again and again.
+Everything here is pure. ``data_frame_bits`` keeps the header part per (ID, DLC, IDE); the
+forensic bus keeps its own bounded cache of lengths by content (forensic_bus._MAX_PAYLOADS),
+because it asks for the same lengths again and again.
 """
 
 from __future__ import annotations
@@ -146,8 +147,9 @@ _CRC15_AT = tuple(tuple(_CRC15_SHIFTED[dlc - 1 - position] for position in range
 # the stuffing automaton is in one of 8 states, s = (run - 1) * 2 + last bit (run 1..4: SOF
 # starts a run, a run of 5 is stuffed at once). _STUFF16[s << 16 | chunk] is
 # stuff bits * 8 + the state after 16 MSB-first bits (< 40: bytes hold it, 512 kB, and stay
-# in cache; tuples of ints did not), _STUFF15 / _STUFF8 the same after the 15 CRC bits / one
-# byte. _CRC15_PAIR[m][hi << 8 | lo] is the CRC of two data bytes followed by m more bytes.
+# in cache; tuples of ints did not), _STUFF15 / _STUFF8_COUNT the same after the 15 CRC
+# bits / one byte. _CRC15_PAIR[m][hi << 8 | lo] is the CRC of two data bytes followed by m
+# more bytes.
 
 
 def _stuff_tables() -> tuple[bytes, bytes, bytes]:

@@ -90,8 +90,8 @@ class _Stamping:
 
     A delivered frame is built as a ``_Stamping`` with plain slot stores and then becomes a
     CanFrame by ``__class__`` assignment (CPython allows it between identical slot layouts and
-    raises TypeError otherwise, so a changed CanFrame cannot be copied wrongly). Half the cost
-    of the slot setters, a third of ``CanFrame(...)``; test_forensic_bus checks the layout.
+    raises TypeError otherwise, so a changed CanFrame cannot be copied wrongly): no checks and
+    no type() call, as ``CanFrame.__new__`` does it; test_forensic_bus checks the layout.
     """
 
     __slots__ = ('arbitration_id', 'data', 'is_extended_id', 'sender', 'tick',
