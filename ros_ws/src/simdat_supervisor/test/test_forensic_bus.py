@@ -220,7 +220,9 @@ def test_length_cache_stays_bounded_and_exact() -> None:
     bus.submit(frames)
     lengths = bus._lengths
     assert len(lengths) <= forensic_bus._MAX_IDS
-    assert all(len(known[1]) <= forensic_bus._MAX_PAYLOADS for known in lengths.values())
+    assert all(known[1] is None or len(known[1]) <= forensic_bus._MAX_PAYLOADS
+               for known in lengths.values())
+    assert lengths[0x7FF << 5 | 4 << 1][1] is None  # 300 payloads: it dropped its cache
     window = bus.advance(3 * 10 ** 9)  # 5 300 frames of <= 160 bits
     assert len(window.frames) == len(frames)
     start_ns = 0

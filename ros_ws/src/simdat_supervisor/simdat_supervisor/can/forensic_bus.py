@@ -51,9 +51,10 @@ from simdat_supervisor.errors import ConfigError, InterconnectError
 from simdat_vehicle.can.frame import CanFrame
 
 NS_PER_S = 1_000_000_000
-# Frame lengths by content: per (ID, DLC, IDE) its header state and up to _MAX_PAYLOADS
-# payloads' lengths (steady signals and alive counters repeat), for up to _MAX_IDS of them;
-# full means started afresh, so memory stays bounded whatever the traffic (an ID fuzzer).
+# Frame lengths by content: per (ID, DLC, IDE) its header state and the lengths of its first
+# _MAX_PAYLOADS payloads (steady signals and alive counters repeat; an ID with more payloads
+# than that drops its cache and computes every length), for up to _MAX_IDS of them (then
+# started afresh), so memory stays bounded whatever the traffic (an ID fuzzer).
 _MAX_IDS = 4096
 _MAX_PAYLOADS = 64
 
@@ -151,7 +152,7 @@ class ForensicBus:
         self._keys: list[int] = []
         self._queues: dict[int, deque[tuple[int, int, int, CanFrame]]] = {}
         self._seq = 0
-        self._lengths: dict[int, tuple[HeaderState, dict[bytes, int]]] = {}
+        self._lengths: dict[int, tuple[HeaderState, dict[bytes, int] | None]] = {}
         # On the bus but not yet delivered: (frame, eof_ns, bits).
         self._in_flight: tuple[CanFrame, int, int] | None = None
         # The bus is busy until here (end of the last frame's intermission).
@@ -190,11 +191,12 @@ class ForensicBus:
             can_id, extended, data = frame.arbitration_id, frame.is_extended_id, frame.data
             # arbitration_key(can_id, False) and bits.header_key inlined: the hot path
             key = arbitration_key(can_id, True) if extended else can_id << 21
-            known = lengths.get(can_id << 5 | len(data) << 1 | extended)
+            lane = can_id << 5 | len(data) << 1 | extended
+            known = lengths.get(lane)
             if known is None:
                 known = self._known(can_id, len(data), extended)
             header, cache = known
-            bits = cache.get(data)
+            bits = cache.get(data) if cache is not None else None
             if bits is None:
                 if len(data) == 8:
                     # bits_after_header(header, data) inlined for 8 data bytes: once per frame
@@ -211,8 +213,11 @@ class ForensicBus:
                     bits += (step >> 3) + (stuff15[(step & 7) << 15 | crc] >> 3)
                 else:
                     bits = bits_after_header(header, data)
-                if len(cache) < _MAX_PAYLOADS:
-                    cache[data] = bits
+                if cache is not None:
+                    if len(cache) < _MAX_PAYLOADS:
+                        cache[data] = bits
+                    else:  # its payloads do not repeat: the ID stops paying for a cache
+                        lengths[lane] = (header, None)
             if release_ns <= eligible_ns:
                 # self._put_ready(key, entry) inlined: the hot path
                 entry = (release_ns, seq, bits, frame)
@@ -254,7 +259,7 @@ class ForensicBus:
             insort(queue, entry)
 
     def _known(self, can_id: int, dlc: int,
-               extended: bool) -> tuple[HeaderState, dict[bytes, int]]:
+               extended: bool) -> tuple[HeaderState, dict[bytes, int] | None]:
         """The length cache entry of (ID, DLC, IDE), made on first use."""
         if len(self._lengths) >= _MAX_IDS:
             self._lengths.clear()
