@@ -82,3 +82,17 @@ def test_throttle_for_torque_equals_the_materialised_row_search():
         i, f = em._speed_cell(MAP, speed)
         for entry in em._row(MAP.torque_nm, i, f):
             assert em.throttle_for_torque(MAP, speed, entry) == _reference_throttle(speed, entry)
+
+
+def test_reserve_operating_point_is_the_three_public_reads():
+    """One cell lookup, the same floats as full_load_torque_nm, throttle_for_torque and
+    fuel_rate_kgps at that speed (None past the reserve)."""
+    rng = np.random.Generator(np.random.PCG64(15))
+    for _ in range(3000):
+        speed = float(rng.uniform(-10.0, 1.2 * MAP.max_speed_radps))
+        demand = float(rng.uniform(-80.0, 260.0))
+        reserve = float(rng.uniform(0.5, 1.0))
+        available = em.full_load_torque_nm(MAP, speed)
+        expected = None if demand > reserve * available else em.fuel_rate_kgps(
+            MAP, speed, em.throttle_for_torque(MAP, speed, demand).throttle)
+        assert em.reserve_operating_point(MAP, speed, demand, reserve) == (available, expected)

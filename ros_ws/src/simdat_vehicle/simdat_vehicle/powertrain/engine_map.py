@@ -144,6 +144,11 @@ def _row(table: tuple[tuple[float, ...], ...], i: int, f: float) -> list[float]:
 def _bilinear(emap: EngineMap, table: tuple[tuple[float, ...], ...], speed_radps: float,
               throttle: float) -> float:
     i, f = _speed_cell(emap, speed_radps)
+    return _bilinear_in_cell(emap, table, i, f, throttle)
+
+
+def _bilinear_in_cell(emap: EngineMap, table: tuple[tuple[float, ...], ...], i: int, f: float,
+                      throttle: float) -> float:
     y = min(max(throttle, 0.0), 1.0) * (emap.throttle_count - 1)
     j = min(int(y), emap.throttle_count - 2)
     g = y - j
@@ -156,6 +161,10 @@ def _bilinear(emap: EngineMap, table: tuple[tuple[float, ...], ...], speed_radps
 def full_load_torque_nm(emap: EngineMap, speed_radps: float) -> float:
     """Wide-open-throttle torque from the table (equal to the published curve at the nodes)."""
     i, f = _speed_cell(emap, speed_radps)
+    return _full_load_in_cell(emap, i, f)
+
+
+def _full_load_in_cell(emap: EngineMap, i: int, f: float) -> float:
     return emap.torque_nm[i][-1] + f * (emap.torque_nm[i + 1][-1] - emap.torque_nm[i][-1])
 
 
@@ -177,6 +186,10 @@ def throttle_for_torque(emap: EngineMap, speed_radps: float, demand_nm: float) -
     speed-interpolated row. A demand outside the row is saturated and flagged.
     """
     i, f = _speed_cell(emap, speed_radps)
+    return _throttle_in_cell(emap, i, f, demand_nm)
+
+
+def _throttle_in_cell(emap: EngineMap, i: int, f: float, demand_nm: float) -> ThrottleSolution:
     lo, hi = emap.torque_nm[i], emap.torque_nm[i + 1]
     # The entries of _row(emap.torque_nm, i, f), computed only where the search looks.
     top = lo[-1] + f * (hi[-1] - lo[-1])
@@ -204,12 +217,35 @@ def fuel_rate_kgps(emap: EngineMap, speed_radps: float, throttle: float) -> floa
         return 0.0
     if throttle <= 0.0 and speed_radps >= emap.fuel_cut_min_speed_radps:
         return 0.0
-    fuel = _bilinear(emap, emap.fuel_kgps, speed_radps, throttle)
+    i, f = _speed_cell(emap, speed_radps)
+    return _fuel_in_cell(emap, i, f, speed_radps, throttle)
+
+
+def _fuel_in_cell(emap: EngineMap, i: int, f: float, speed_radps: float,
+                  throttle: float) -> float:
+    """fuel_rate_kgps past its two zero cases, in the speed cell (i, f) of speed_radps."""
+    fuel = _bilinear_in_cell(emap, emap.fuel_kgps, i, f, throttle)
     if speed_radps < emap.fuel_cut_min_speed_radps:
-        i, f = _speed_cell(emap, speed_radps)
         idle = emap.idle_fuel_kgps[i] + f * (emap.idle_fuel_kgps[i + 1] - emap.idle_fuel_kgps[i])
         fuel = max(fuel, idle)
     return fuel
+
+
+def reserve_operating_point(emap: EngineMap, speed_radps: float, demand_nm: float,
+                            reserve_fraction: float) -> tuple[float, float | None]:
+    """(full-load torque [N m], fuel rate [kg/s] at the throttle that meets ``demand_nm``) at
+    one speed, or (full-load torque, None) when the demand exceeds ``reserve_fraction`` of the
+    full load: what the gear choice reads per gear, with one speed-cell lookup. The values
+    are full_load_torque_nm's, throttle_for_torque's and fuel_rate_kgps' at that speed.
+    """
+    i, f = _speed_cell(emap, speed_radps)
+    available = _full_load_in_cell(emap, i, f)
+    if demand_nm > reserve_fraction * available:
+        return available, None
+    throttle = _throttle_in_cell(emap, i, f, demand_nm).throttle
+    if speed_radps <= 0.0 or (throttle <= 0.0 and speed_radps >= emap.fuel_cut_min_speed_radps):
+        return available, 0.0
+    return available, _fuel_in_cell(emap, i, f, speed_radps, throttle)
 
 
 def bsfc_gpkwh(emap: EngineMap, speed_radps: float, demand_nm: float) -> float:

@@ -129,15 +129,14 @@ def gear_costs(
         # engine_torque_in_gear_nm, inlined
         demand = (wheel_torque_nm / (ratio * efficiency) if wheel_torque_nm >= 0.0
                   else wheel_torque_nm * efficiency / ratio)
-        available = em.full_load_torque_nm(emap, engine_speed)
-        if demand > reserve * available:
+        available, rate = em.reserve_operating_point(emap, engine_speed, demand, reserve)
+        if rate is None:
             margin = available * ratio - wheel_torque_nm
             if margin > best_effort_margin:
                 best_effort_gear, best_effort_margin = gear, margin
             fuel.append(math.inf)
             continue
-        solution = em.throttle_for_torque(emap, engine_speed, demand)
-        fuel.append(em.fuel_rate_kgps(emap, engine_speed, solution.throttle))
+        fuel.append(rate)
     finite = [f for f in fuel if f != math.inf]
     if not finite:
         # Nothing meets the reserve: the gear with the most wheel torque is the only choice.
