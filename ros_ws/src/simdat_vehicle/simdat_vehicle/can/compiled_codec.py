@@ -23,8 +23,11 @@ DBCs and of opendbc's Toyota DBCs, with values inside and outside the ranges):
 A raw value outside its signal's width, which bitstruct refuses with an error, makes the
 compiled function raise ``OverflowError``; the caller then calls cantools, which raises its
 own error (or encodes), so behaviour outside the fast path stays cantools'. Messages the
-compiler does not cover (multiplexed, container, float-typed or out-of-frame signals, an
-unknown conversion) get no compiled encoder and keep the cantools path.
+compiler does not cover (multiplexed, container, float-typed, overlapping or out-of-frame
+signals, an unknown conversion) get no compiled encoder and keep the cantools path. The E2E
+CRC byte and Toyota's checksum byte are generated into the encoder when asked for (the same
+byte replacements ``VehicleNetwork.encode`` made after cantools). Equality holds for the
+cantools pinned in requirements.txt; the test is what says so after an upgrade.
 
 The decoder is the inverse for ``VehicleNetwork.decode`` (``Message.decode(decode_choices=
 False, scaling=True)``, each value as a Python float, in ``message.signals`` order): each raw
