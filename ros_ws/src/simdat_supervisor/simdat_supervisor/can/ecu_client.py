@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from simdat_supervisor.errors import ConfigError
 from simdat_vehicle.can.database import VehicleNetwork
 from simdat_vehicle.can.e2e import next_counter
-from simdat_vehicle.can.frame import CanFrame
+from simdat_vehicle.can.frame import make_frame
 from simdat_vehicle.errors import NetworkError
 from simdat_vehicle.protocol.step import StepRequest, StepResult
 from simdat_vehicle.scenario.config import ScenarioConfig
@@ -85,7 +85,7 @@ class EcuClient:
             counter = self._counters[k]
             data = self._network.encode(spec.name, {}, counter, tick=request.tick)
             self._counters[k] = next_counter(counter)
-            frames.append(CanFrame(spec.frame_id, data, sender=self.name, tick=request.tick,
-                                   queued_time_ns=start_ns))
+            frames.append(make_frame(spec.frame_id, data, sender=self.name, tick=request.tick,
+                                     queued_time_ns=start_ns))
         self._total += len(frames)
         return StepResult(tuple(frames), EcuState(request.tick, len(frames), self._total))

@@ -32,7 +32,7 @@ from simdat_vehicle.can.ecu_timing import (
     EcuTimingParams,
     default_ecu_timing,
 )
-from simdat_vehicle.can.frame import CanFrame
+from simdat_vehicle.can.frame import CanFrame, make_frame
 from simdat_vehicle.can.secoc import SecOcSender
 
 _NO_VALUES: Mapping[str, float] = MappingProxyType({})
@@ -145,8 +145,8 @@ class CyclicTransmitter:
                 data = encode(name, values, counter,
                               secoc=secoc if spec.secoc else None, tick=tick)
                 counters[name] = next_counter(counter)
-                frames.append(CanFrame(spec.frame_id, data, sender=self.sender, tick=tick,
-                                       queued_time_ns=release_ns))
+                frames.append(make_frame(spec.frame_id, data, sender=self.sender, tick=tick,
+                                         queued_time_ns=release_ns))
                 last = release_ns
             if last is not None:
                 self._last_tx_ns[name] = last

@@ -22,7 +22,7 @@ from std_msgs.msg import Header
 
 from simdat_msgs.msg import CanFrame as CanFrameMsg
 from simdat_msgs.msg import WorldState as WorldStateMsg
-from simdat_vehicle.can.frame import CanFrame
+from simdat_vehicle.can.frame import CanFrame, make_frame
 from simdat_vehicle.errors import CodecError
 from simdat_vehicle.protocol.conversion import to_dataclass_converter
 from simdat_vehicle.protocol.world import Actor, WorldState
@@ -262,9 +262,9 @@ def frame_to_msg(frame: CanFrame) -> Any:
 
 def frame_from_msg(msg: Any) -> CanFrame:
     """The core frame of a simdat_msgs/CanFrame (as ``from_msg(msg, CanFrame)``)."""
-    return CanFrame(int(msg.arbitration_id), bytes(msg.data), bool(msg.is_extended_id),
-                    str(msg.sender), int(msg.tick), int(msg.queued_time_ns),
-                    int(msg.bus_time_ns))
+    return make_frame(int(msg.arbitration_id), bytes(msg.data), bool(msg.is_extended_id),
+                      str(msg.sender), int(msg.tick), int(msg.queued_time_ns),
+                      int(msg.bus_time_ns))
 
 
 def world_to_msg(world: WorldState, stamp_ns: int) -> Any:
@@ -337,8 +337,8 @@ def frames_from_columns(msg: Any, prefix: str) -> tuple[CanFrame, ...]:
     for tick, queued_ns, bus_ns, arbitration_id, is_extended, dlc, sender in zip(
             ticks, queued, bus, ids, extended, dlcs, senders, strict=True):
         start, end = end, end + dlc
-        frames.append(CanFrame(arbitration_id, payload[start:end], bool(is_extended), sender,
-                               tick, queued_ns, bus_ns))
+        frames.append(make_frame(arbitration_id, payload[start:end], bool(is_extended), sender,
+                                 tick, queued_ns, bus_ns))
     return tuple(frames)
 
 
