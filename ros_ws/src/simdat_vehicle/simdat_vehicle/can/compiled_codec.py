@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Mapping
 
-from cantools.database.can import Message
+from cantools.database.can import Message, Signal
 from cantools.database.conversion import (
     IdentityConversion,
     LinearConversion,
@@ -60,6 +60,21 @@ CompiledDecoder = Callable[[bytes], dict[str, float]]
 def _network_msb(start: int) -> int:
     """cantools' network bit number of a Motorola start bit (utils.start_bit)."""
     return 8 * (start // 8) + (7 - start % 8)
+
+
+def _placement(signal: Signal, frame_bits: int) -> tuple[int, str] | None:
+    """(shift of the raw value's LSB in its byte-order integer, 'le' or 'be'), or None if the
+    signal does not fit in a frame of ``frame_bits`` bits."""
+    width = signal.length
+    if signal.byte_order == 'little_endian':
+        if signal.start < 0 or signal.start + width > frame_bits:
+            return None
+        return signal.start, 'le'
+    msb = _network_msb(signal.start)
+    shift = frame_bits - msb - width
+    if msb < 0 or shift < 0:
+        return None
+    return shift, 'be'
 
 
 def _raw_lines(conversion: object, src: str) -> list[str] | None:
@@ -157,17 +172,12 @@ def compile_encoder(message: Message, bounds: tuple[tuple[str, float, float], ..
             lowest, highest = -(1 << (width - 1)), (1 << (width - 1)) - 1
         else:
             lowest, highest = 0, (1 << width) - 1
-        if signal.byte_order == 'little_endian':
-            if signal.start < 0 or signal.start + width > frame_bits:
-                return None
-            shift, target = signal.start, 'le'
-            any_le = True
-        else:
-            msb = _network_msb(signal.start)
-            shift, target = frame_bits - msb - width, 'be'
-            if msb < 0 or shift < 0:
-                return None
-            any_be = True
+        placement = _placement(signal, frame_bits)
+        if placement is None:
+            return None
+        shift, target = placement
+        any_le |= target == 'le'
+        any_be |= target == 'be'
         if name == counter_signal:
             lines = ['v = counter']
             checked = True
@@ -255,17 +265,12 @@ def compile_decoder(message: Message) -> CompiledDecoder | None:
         width = signal.length
         if width <= 0 or width > 64:
             return None
-        if signal.byte_order == 'little_endian':
-            shift, source = signal.start, 'le'
-            if shift < 0 or shift + width > frame_bits:
-                return None
-            any_le = True
-        else:
-            msb = _network_msb(signal.start)
-            shift, source = frame_bits - msb - width, 'be'
-            if msb < 0 or shift < 0:
-                return None
-            any_be = True
+        placement = _placement(signal, frame_bits)
+        if placement is None:
+            return None
+        shift, source = placement
+        any_le |= source == 'le'
+        any_be |= source == 'be'
         scaled = _scaled_expression(signal.conversion, 'r')
         if scaled is None:
             return None
