@@ -13,6 +13,7 @@ for. Evidence moved aside by ``simdat recover`` (``damaged/``) is hashed under
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import platform
@@ -49,6 +50,13 @@ def file_sha256(path: Path) -> str:
 def dependency_versions() -> dict[str, str]:
     """Versions of everything that shapes recorded bytes (the pinned libraries, Python, the
     project)."""
+    return dict(_installed_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _installed_versions() -> tuple[tuple[str, str], ...]:
+    # Looked up once per process: importlib.metadata scans sys.path (~4 ms a run), and the
+    # modules a process has imported do not change version under it.
     # CPython's float repr and hashing of the libraries above are stable, but record it anyway.
     versions = {'simdat-av': PROJECT_VERSION, 'python': platform.python_version()}
     for name in BYTE_SHAPING_DISTRIBUTIONS:
@@ -56,7 +64,7 @@ def dependency_versions() -> dict[str, str]:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             versions[name] = 'absent'
-    return versions
+    return tuple(versions.items())
 
 
 def artifact_hashes(run_dir: Path, *, damaged: bool = False) -> dict[str, str]:

@@ -16,12 +16,19 @@ tick whose /clock message (the last of a tick) is in a completed chunk: at most 
 ``CHUNK_TICKS`` ticks plus the partial one are lost (1 s simulated at the 20 ms default),
 whatever the message sizes. Chunks end at tick counts, never at wall-clock times, so the
 bytes stay a function of the scenario and seed; ``bench/recording.py`` measures the cost.
-The fsync makes a finished chunk survive a power loss too, not only a killed process.
+The fsync makes a finished chunk survive a power loss too, not only a killed process. It runs
+in a thread of its own while the next ticks compute (``os.fsync`` releases the GIL; it is
+I/O wait, ~1-5 ms a chunk here, which the tick loop used to sit out): each chunk's fsync is
+waited for before the next one starts and before the file is closed, so after a power loss
+at most the last two chunks' ticks can be missing, and an fsync error still fails the
+recording (at the next chunk end or at close) like a failed write.
 """
 
 from __future__ import annotations
 
+import functools
 import os
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -88,6 +95,46 @@ class TopicQos:
         }
 
 
+@functools.lru_cache(maxsize=16)
+def _qos_yaml(qos: TopicQos) -> str:
+    """A channel's ``offered_qos_profiles`` text: one PyYAML dump per QoS and process."""
+    return dump_yaml([qos.as_rosbag2()])
+
+
+class _BackgroundFsync:
+    """``os.fsync`` of one file in a thread of its own, at most one at a time.
+
+    ``start`` waits for the previous fsync, re-raises its error, then starts the next;
+    ``wait`` waits for the one in flight and re-raises its error (OSError).
+    """
+
+    def __init__(self, fd: int) -> None:
+        self._fd = fd
+        self._thread: threading.Thread | None = None
+        self._error: OSError | None = None
+
+    def _run(self) -> None:
+        try:
+            os.fsync(self._fd)
+        except OSError as err:
+            self._error = err
+
+    def start(self) -> None:
+        """Begin an fsync of the file (after the previous one has finished)."""
+        self.wait()
+        self._thread = threading.Thread(target=self._run, name='simdat-fsync', daemon=True)
+        self._thread.start()
+
+    def wait(self) -> None:
+        """Wait for the fsync in flight, if any; raise the OSError it met."""
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            thread.join()
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+
 @dataclass(slots=True)
 class _Topic:
     name: str
@@ -133,6 +180,7 @@ class Rosbag2Writer:
         self._closed = False
         self._failed = False
         self._ticks_in_chunk = 0
+        self._fsync = _BackgroundFsync(self._stream.fileno())
 
     @property
     def mcap_path(self) -> Path:
@@ -153,7 +201,7 @@ class Rosbag2Writer:
         if schema_id is None:
             schema_id = self._writer.register_schema(type_name, 'ros2msg', msgdef.encode())
             self._schemas[type_name] = schema_id
-        qos_yaml = dump_yaml([qos.as_rosbag2()])
+        qos_yaml = _qos_yaml(qos)
         channel_id = self._writer.register_channel(
             name, 'cdr', schema_id,
             {'offered_qos_profiles': qos_yaml, 'topic_type_hash': type_hash})
@@ -198,7 +246,7 @@ class Rosbag2Writer:
                 return
             self._ticks_in_chunk = 0
             self._writer.flush()   # mcap 1.6: writes the chunk in progress, flushes the stream
-            os.fsync(self._stream.fileno())
+            self._fsync.start()
         except OSError as err:
             raise self._error(err) from err
 
@@ -209,11 +257,16 @@ class Rosbag2Writer:
         self._closed = True
         if self._failed:   # leave the data section as it is: `simdat recover` reads it
             try:
+                self._fsync.wait()
+            except OSError:
+                pass
+            try:
                 self._stream.close()
             except OSError:
                 pass
             return
         try:
+            self._fsync.wait()
             self._writer.finish()
             self._stream.close()
         except OSError as err:
