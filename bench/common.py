@@ -1,13 +1,17 @@
-"""What several bench scripts share: the repository root, the shared real-data folder and the
-best-of-N timing."""
+"""What several bench scripts share: the repository root, the shared real-data folder, the ROAD
+benign starts and the best-of-N timing."""
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
+
+if TYPE_CHECKING:
+    from simdat_ids.detection.training import Segment
 
 ROOT = Path(__file__).resolve().parents[1]
+ROAD_PROFILE = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config/road_profile.yaml'
 
 
 def shared_data(name: str = 'road') -> Path:
@@ -19,6 +23,20 @@ def shared_data(name: str = 'road') -> Path:
         if candidate.is_dir():
             return candidate
     return ROOT.parent / 'shared' / 'data' / name
+
+
+def road_benign_starts() -> tuple[list[Path], list[Segment]] | None:
+    """The shared ROAD captures (sorted) and their benign starts before each injection, the
+    training segments of ``simdat ids crossval``; None (after saying so) when the data is
+    absent."""
+    from simdat_ids.cli.train import benign_start
+
+    road = shared_data('road')
+    if not (road / 'metadata.json').is_file():
+        print(f'ROAD data not found at {road}')
+        return None
+    logs = sorted(road.glob('*_attack_1.log'))
+    return logs, [benign_start(p, road / 'metadata.json', None) for p in logs]
 
 
 def best_times(work: Callable[[], object], repeats: int) -> tuple[float, float]:

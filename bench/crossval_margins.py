@@ -17,9 +17,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from common import ROOT, shared_data
+from common import ROAD_PROFILE, road_benign_starts
 
-from simdat_ids.cli.train import benign_start
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.detection.training import calibrate_segments
@@ -27,18 +26,14 @@ from simdat_ids.evaluation.crossval import with_injections
 from simdat_ids.rules import clock_offset
 from simdat_ids.rules.features import Features, codes
 
-PROFILE = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config/road_profile.yaml'
-
 
 def main() -> int:
     """Print the per-id tolerance shortfalls of each split."""
-    road = shared_data('road')
-    if not (road / 'metadata.json').is_file():
-        print(f'ROAD data not found at {road}')
+    found = road_benign_starts()
+    if found is None:
         return 1
-    profile = load_profile(PROFILE)
-    logs = sorted(road.glob('*_attack_1.log'))
-    segments = [benign_start(p, road / 'metadata.json', None) for p in logs]
+    logs, segments = found
+    profile = load_profile(ROAD_PROFILE)
     for held, log in enumerate(logs):
         rest = [s for j, s in enumerate(segments) if j != held]
         model = calibrate_segments(rest, profile)

@@ -19,17 +19,15 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from common import ROOT, shared_data
+from common import ROAD_PROFILE, road_benign_starts
 
 from simdat_ids.cli.crossval import with_fit
-from simdat_ids.cli.train import benign_start
 from simdat_ids.detection import training
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.evaluation.crossval import leave_one_out, summary
 
 INJECT = 200
 MASQUERADE = 20
-PROFILE = ROOT / 'ros_ws/src/simdat_ids/simdat_ids/config/road_profile.yaml'
 CANDIDATES: tuple[tuple[str, ...], ...] = (
     (),
     ('tail_confidence=0.95',), ('tail_confidence=0.99',),
@@ -37,20 +35,18 @@ CANDIDATES: tuple[tuple[str, ...], ...] = (
     ('tail_fraction=0.25',), ('tail_fraction=0.3',), ('tail_fraction=0.4',),
     ('false_alarm_per_frame=1.0e-7',), ('false_alarm_per_frame=1.0e-5',),
     ('offset_block_s=0.25',), ('offset_block_s=1.0',),
-    ('clock_drift=true',),
+    ('clock_drift=true',), ('jitter_tracking=true',),
 )
 SPREAD_FACTORS = (1.0, 2.0)  # merged grid tolerances widened by the captures' spread
 
 
 def main() -> int:
     """Print one line per candidate setting."""
-    road = shared_data('road')
-    if not (road / 'metadata.json').is_file():
-        print(f'ROAD data not found at {road}')
+    found = road_benign_starts()
+    if found is None:
         return 1
-    base = load_profile(PROFILE)
-    logs = sorted(road.glob('*_attack_1.log'))
-    segments = [benign_start(p, road / 'metadata.json', None) for p in logs]
+    logs, segments = found
+    base = load_profile(ROAD_PROFILE)
     t0, c0 = time.perf_counter(), time.process_time()
     for overrides in CANDIDATES:
         total = summary(leave_one_out(segments, with_fit(base, list(overrides)), INJECT,

@@ -8,6 +8,7 @@ again: those frames wait for their block to close) and an unknown id.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -95,6 +96,30 @@ def test_fed_in_pieces_equals_one_pass(model: clock_offset.ClockOffsetModel,
     assert {'unknown id', 'second frame in one clock slot [s]'} <= details
     assert details & {'early vs clock grid [s]', 'late vs clock grid [s]'}
     assert fed_in(batch, model, edges) == offline
+
+
+def test_fed_in_pieces_equals_one_pass_with_jitter_tracking() -> None:
+    # Tolerances that change at every block close: a frame is judged with those of its
+    # moment, whatever the feeds. 0x200's jitter grows sixfold from 4 s on.
+    tracking = replace(PROFILE, fit=replace(PROFILE.fit, jitter_tracking=True))
+    train = FrameBatch.concat([ecu(0, 0.02, 5.0, 0x100), ecu(1, 0.01, 5.0, 0x200)])
+    model = clock_offset.calibrate(Features.of(train.take(np.argsort(train.time_ns,
+                                                                    kind='stable'))), tracking)
+    calm, noisy = ecu(3, 0.01, 4.0, 0x200), ecu(4, 0.01, 8.0, 0x200)
+    rng = np.random.Generator(np.random.PCG64(5))
+    late_ns = np.rint(np.abs(rng.normal(0, 1.2e-3, len(noisy))) * 1e9).astype(np.int64)
+    noisy = FrameBatch.from_arrays(np.sort(noisy.time_ns + late_ns + 4_000_000_000),
+                                   noisy.arbitration_id, noisy.data)
+    batch = FrameBatch.concat([drive(), calm, noisy])
+    batch = batch.take(np.argsort(batch.time_ns, kind='stable'))
+    offline = rows(clock_offset.check(Features.of(batch), model))
+    tracker = clock_offset.GridTracker(model)
+    clock_offset.grid_tracker_alerts(tracker, Features.of(batch), 0, 0, finish=True)
+    widened = tracker._late > model.late_tol_s
+    assert widened[model.keys.tolist().index(0x200)]
+    n = len(batch)
+    for edges in (list(range(0, n, 7)) + [n], list(range(0, n, 1)) + [n]):
+        assert fed_in(batch, model, edges) == offline
 
 
 def _slow_id(extra_at_s: list[float]) -> tuple[FrameBatch, clock_offset.ClockOffsetModel]:

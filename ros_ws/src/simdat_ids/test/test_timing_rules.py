@@ -87,6 +87,33 @@ def test_masquerade_on_another_clock_drifts_off_the_grid() -> None:
     assert hit.any() and hit.sum() < len(fake)
 
 
+TRACKING = replace(PROFILE, fit=replace(PROFILE.fit, jitter_tracking=True))
+
+
+def test_jitter_tracking_widens_on_a_noisier_day_and_never_narrows() -> None:
+    fixed = clock_offset.calibrate(Features.of(ecu(20, 0.01, 5.0)), PROFILE)
+    tracking = clock_offset.calibrate(Features.of(ecu(20, 0.01, 5.0)), TRACKING)
+    assert fixed.offset_scale_s is None
+    assert tracking.offset_scale_s is not None and np.isfinite(tracking.offset_scale_s).all()
+    # The same ECU, another day: four times the jitter. Fixed tolerances alert on a share of
+    # its frames; tracked ones on few, once the window has seen the new jitter.
+    noisy = ecu(21, 0.01, 30.0, jitter_s=2e-3)
+    assert flagged(noisy, fixed).sum() > 10 * max(1, flagged(noisy, tracking).sum())
+    # A quieter day: the tolerances stay the trained ones, injections are flagged as before.
+    quiet = ecu(22, 0.01, 20.0, jitter_s=1e-4)
+    rng = np.random.Generator(np.random.PCG64(23))
+    t_inj = quiet.time_ns[500:1500:10] + 5_000_000 + rng.integers(-500_000, 500_000, 100)
+    attack = FrameBatch.from_arrays(t_inj, np.full(100, 0x100), np.zeros((100, 8), np.uint8))
+    batch, source = merged(quiet, attack)
+    tracker = clock_offset.GridTracker(tracking)
+    feat = Features.of(batch)
+    clock_offset.grid_tracker_alerts(tracker, feat, 0, 0, finish=True)
+    assert tracker._early.tolist() == tracking.early_tol_s.tolist()
+    assert tracker._late.tolist() == tracking.late_tol_s.tolist()
+    assert (flagged(batch, tracking) == flagged(batch, fixed)).all()
+    assert flagged(batch, tracking)[source == 1].all()
+
+
 def test_unknown_ids_are_flagged() -> None:
     model = clock_offset.calibrate(Features.of(ecu(10, 0.01, 5.0)), PROFILE)
     batch = ecu(11, 0.01, 1.0, arbitration_id=0x7AB)

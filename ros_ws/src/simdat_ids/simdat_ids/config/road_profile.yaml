@@ -45,7 +45,7 @@ burst: {window_s: 0.1, count_margin: 2}
 # Held-out check of the whole fit: section: `simdat ids crossval ROAD_DIR --inject 200
 # --masquerade 20` (train on two benign starts, run over the third's; replays and masquerades
 # inserted there for the detection side; training data only). `python bench/crossval_sweep.py`
-# compared 15 alternatives by it: none had fewer false events without flagging fewer replays
+# compared 16 alternatives by it: none had fewer false events without flagging fewer replays
 # and masqueraded frames, so these settings stay as chosen without data.
 fit: {method: tail, false_alarm_per_frame: 1.0e-6, tail_fraction: 0.1,
       periodicity: clock_offset, offset_block_s: 0.5, event_gap_s: 1.0, clock_drift: false}

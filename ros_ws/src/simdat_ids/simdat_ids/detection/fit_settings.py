@@ -18,6 +18,8 @@ Keys (all optional; without the section a profile keeps the paper's calibration)
                                     # (a masquerading ECU on another clock); fitted only by
                                     # training on several captures, kept per id where it
                                     # raises no alarm on a capture left out
+      jitter_tracking: false        # clock_offset: each id's tolerances widen with its recent
+                                    # jitter over its trained jitter (never narrow)
 
 Parsed here (not in profile.py) so the profile schema can take the section as it is.
 """
@@ -45,6 +47,7 @@ class FitSettings:
     offset_block_s: float = 0.5
     event_gap_s: float = 1.0
     clock_drift: bool = False
+    jitter_tracking: bool = False
 
     @property
     def tail(self) -> bool:
@@ -55,7 +58,7 @@ class FitSettings:
 _KEYS = {
     'method': str, 'false_alarm_per_frame': float, 'tail_fraction': float,
     'tail_confidence': float, 'periodicity': str, 'offset_block_s': float, 'event_gap_s': float,
-    'clock_drift': bool,
+    'clock_drift': bool, 'jitter_tracking': bool,
 }
 
 

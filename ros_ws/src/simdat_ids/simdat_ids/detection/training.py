@@ -112,13 +112,25 @@ def merge_grids(models: Sequence[clock_offset.ClockOffsetModel]) -> clock_offset
     step_mean[has] = np.nanmean(mean[:, has], axis=0)
     step_spread = np.full(n, np.nan)
     step_spread[has] = np.nanmax(np.abs(mean[:, has] - step_mean[has]), axis=0)
+    # Jitter tracking's reference: the widest jitter of the segments that measured one (the
+    # tolerances are the widest too).
+    scale = None
+    if any(m.offset_scale_s is not None for m in models):
+        scales = np.full((len(models), n), np.nan)
+        for row, m in enumerate(models):
+            if m.offset_scale_s is not None:
+                scales[row, codes(m.keys, keys)] = m.offset_scale_s
+        has_scale = np.isfinite(scales).any(axis=0) & periodic
+        scale = np.full(n, np.nan)
+        scale[has_scale] = np.nanmax(scales[:, has_scale], axis=0)
     # Merged tolerances are wider: a slot's width is re-checked by the detector's own rule.
     if not any(m.step_sigma_s is not None for m in models):  # no drift check trained
         return clock_offset.ClockOffsetModel(keys, period, early, late, periodic,
-                                             models[0].block_s, one & periodic)
+                                             models[0].block_s, one & periodic,
+                                             offset_scale_s=scale)
     return clock_offset.ClockOffsetModel(keys, period, early, late, periodic,
                                          models[0].block_s, one & periodic, step_mean,
-                                         step_sigma, step_spread)
+                                         step_sigma, step_spread, scale)
 
 
 def calibrate_segments(segments: Sequence[Segment], profile: Profile) -> Model:

@@ -32,6 +32,16 @@ jitter), every frame is judged by its offset from the nearest slot of its id's g
   the CUSUM is capped at ``DRIFT_H + DRIFT_CLIP``, so the alarm ends a few blocks after the
   drift does).
 
+- jitter tracking (``fit.jitter_tracking``): an id's release jitter is not the same from one
+  capture to the next (the same ECU, another day: ROAD's 0x498 keeps +/-1.3 ms in two benign
+  starts and +/-6 ms in a third), so the tolerances follow it: each id keeps the absolute
+  offsets of its last ``JITTER_WINDOW`` grid frames (the frames that move the grid), and its
+  early and late tolerances are the trained ones times the ratio of their median to the
+  median of training, when that ratio exceeds 1 (never narrower than trained). An attacker's
+  frames more than a quarter period off the grid do not enter it, and a minority of frames
+  within it does not move a median. A frame is judged with the tolerances of the moment it
+  is judged (an acquiring id's frames with its acquisition block's).
+
 A frame an attacker adds between two genuine ones lands off the grid and is flagged, while the
 genuine frames keep their slots and stay quiet; an ECU running on another clock drifts off the
 grid. Frames of ids never seen in training are flagged as unknown, as the inter-arrival rule
@@ -91,6 +101,12 @@ def cusum_interval(k: float, arl: float) -> float:
 
 DRIFT_H = cusum_interval(DRIFT_K, DRIFT_ARL_BLOCKS)
 
+# Jitter tracking (module doc), chosen without data: the offsets a median is taken over (a
+# window of 32 frames is 0.3-3 s of a 10-100 ms id; the median of 32 has a relative standard
+# error of ~0.2) and the fewest a ratio is taken from (a 200 ms id's acquisition block).
+JITTER_WINDOW = 32
+JITTER_MIN_FRAMES = 5
+
 
 @dataclass(frozen=True, eq=False)
 class ClockOffsetModel:
@@ -111,15 +127,20 @@ class ClockOffsetModel:
     # per id: how far the mean step differed between training captures [s] (their ECUs'
     # skews move a little from capture to capture); added to the CUSUM's allowance
     step_spread_s: np.ndarray | None = None
+    # per id: median absolute offset of its grid frames in training [s] (None: the
+    # tolerances are fixed; fit.jitter_tracking)
+    offset_scale_s: np.ndarray | None = None
 
 
 def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.ndarray,
-                  steps: np.ndarray | None = None) -> np.ndarray:
+                  steps: np.ndarray | None = None, moved: np.ndarray | None = None
+                  ) -> np.ndarray:
     """One tracking block: offsets [s] of its frames (relative times ``t`` [s], id codes
     ``c``, all >= 0) from the grids; ``phase`` [s] (per id, NaN = not acquired) is moved to
     the grids after the block, in place. Ids without a phase acquire it from this block.
     ``steps`` (per id, optional) receives how far each locked id's grid moved [s] (NaN where
-    it was acquired, lost or had no frame)."""
+    it was acquired, lost or had no frame); ``moved`` (per frame, optional) which frames moved
+    it (``grid_frames``)."""
     k = period_s.shape[0]
     period = period_s[c]
     new = np.isnan(phase[c])
@@ -131,11 +152,9 @@ def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.
         got = np.bincount(c[new], None, k) > 0
         phase[got] = np.arctan2(sn[got], cs[got]) / (2 * np.pi) * period_s[got]
     r = slot_offsets(t, c, phase, period_s)
-    # The grid follows every frame within a quarter period of it (a schedule that moves
-    # by more than the alert tolerance is followed, not alerted on forever), one per slot:
-    # a frame an attacker puts at random times has a zero-mean offset there, and a second
-    # frame in a slot does not pull the grid off the genuine one.
-    ok = (np.abs(r) <= period / 4) & nearest_in_slot(t, c, r, period)
+    ok = grid_frames(t, c, r, period)
+    if moved is not None:
+        moved[:] = ok
     total = np.bincount(c[ok], r[ok], k)
     count = np.bincount(c[ok], None, k)
     upd = count > 0
@@ -151,6 +170,18 @@ def block_offsets(t: np.ndarray, c: np.ndarray, phase: np.ndarray, period_s: np.
     seen = np.bincount(c, None, k) > 0
     phase[seen & ~upd] = np.nan
     return r
+
+
+def grid_frames(t: np.ndarray, c: np.ndarray, r: np.ndarray, period: np.ndarray
+                ) -> np.ndarray:
+    """The frames of a block that move the grid (times ``t`` [s], id codes ``c``, offsets ``r``
+    [s], their id's period [s]).
+
+    The grid follows every frame within a quarter period of it (a schedule that moves by more
+    than the alert tolerance is followed, not alerted on forever), one per slot: a frame an
+    attacker puts at random times has a zero-mean offset there, and a second frame in a slot
+    does not pull the grid off the genuine one."""
+    return (np.abs(r) <= period / 4) & nearest_in_slot(t, c, r, period)
 
 
 def nearest_in_slot(t: np.ndarray, c: np.ndarray, r: np.ndarray, period: np.ndarray
@@ -189,12 +220,14 @@ def relative_s(time_ns: np.ndarray, base_ns: int) -> np.ndarray:
 
 
 def grid_offsets(time_ns: np.ndarray, code: np.ndarray, period_s: np.ndarray, block_s: float,
-                 steps: list[np.ndarray] | None = None) -> np.ndarray:
+                 steps: list[np.ndarray] | None = None, moved: np.ndarray | None = None
+                 ) -> np.ndarray:
     """Offset of every frame from its id's tracked grid [s] (NaN where ``code`` < 0).
 
     ``time_ns`` must be non-decreasing. Each id acquires its grid in its first block from the
     circular mean of that block's frames (and again after a block that missed it).
-    ``steps`` (optional) receives, per block, how far each id's grid moved [s] (NaN: no step).
+    ``steps`` (optional) receives, per block, how far each id's grid moved [s] (NaN: no step);
+    ``moved`` (per frame, optional, False where ``code`` < 0) which frames moved it.
     """
     n = time_ns.shape[0]
     k = period_s.shape[0]
@@ -211,9 +244,12 @@ def grid_offsets(time_ns: np.ndarray, code: np.ndarray, period_s: np.ndarray, bl
     stops = np.concatenate([edges, [sel.shape[0]]])
     for a, b in zip(starts.tolist(), stops.tolist(), strict=True):
         step = None if steps is None else np.full(k, np.nan)
-        out[sel[a:b]] = block_offsets(rel[a:b], c_all[a:b], phase, period_s, step)
+        ok = None if moved is None else np.zeros(b - a, bool)
+        out[sel[a:b]] = block_offsets(rel[a:b], c_all[a:b], phase, period_s, step, ok)
         if steps is not None and step is not None:
             steps.append(step)
+        if moved is not None and ok is not None:
+            moved[sel[a:b]] = ok
     return out
 
 
@@ -257,7 +293,8 @@ def calibrate(feat: Features, profile: Profile, drift: bool = False) -> ClockOff
     half = period / 2
     checked = np.where(periodic[code], code, -1)
     steps: list[np.ndarray] = []
-    offsets = grid_offsets(feat.time_ns, checked, period, fit.offset_block_s, steps)
+    moved = np.zeros(feat.time_ns.shape[0], bool)
+    offsets = grid_offsets(feat.time_ns, checked, period, fit.offset_block_s, steps, moved)
     p_fa, frac, conf = fit.false_alarm_per_frame, fit.tail_fraction, fit.tail_confidence
     own_early = np.zeros(n)
     own_late = np.zeros(n)
@@ -279,8 +316,28 @@ def calibrate(feat: Features, profile: Profile, drift: bool = False) -> ClockOff
         gaps = np.diff(feat.time_ns[order[bounds[c] : bounds[c + 1]]]) * 1e-9
         one[c] = bool(gaps.min() >= period[c] - early[c] - late[c])
     mean, sigma = step_statistics(steps, periodic) if drift else (None, None)
+    scale = offset_scales(offsets, moved, code, periodic) if fit.jitter_tracking else None
     return ClockOffsetModel(keys, period, early, late, periodic, fit.offset_block_s, one,
-                            mean, sigma)
+                            mean, sigma, offset_scale_s=scale)
+
+
+def offset_scales(offsets: np.ndarray, moved: np.ndarray, code: np.ndarray,
+                  periodic: np.ndarray) -> np.ndarray:
+    """Per id: the median absolute offset [s] of its training frames that moved its grid
+    (jitter tracking's reference; NaN for an unchecked id or one with too few such frames,
+    whose tolerances then stay fixed)."""
+    n = periodic.shape[0]
+    out = np.full(n, np.nan)
+    use = moved & (code >= 0)
+    c, r = code[use], np.abs(offsets[use])
+    order = np.argsort(c, kind='stable')
+    c, r = c[order], r[order]
+    bounds = np.searchsorted(c, np.arange(n + 1))
+    for i in np.nonzero(periodic)[0].tolist():
+        part = r[bounds[i] : bounds[i + 1]]
+        if part.shape[0] >= JITTER_MIN_FRAMES:
+            out[i] = max(float(np.median(part)), DRIFT_MIN_SIGMA_S)
+    return out
 
 
 def common_mode_removed(step: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -365,6 +422,11 @@ class GridTracker:
         self._cusum_up = np.zeros(k)
         self._cusum_down = np.zeros(k)
         self._drift = np.zeros(k)
+        # The tolerances frames are judged with now, and (jitter tracking) each id's absolute
+        # offsets of its last JITTER_WINDOW grid frames [s].
+        self._early = model.early_tol_s.copy()
+        self._late = model.late_tol_s.copy()
+        self._recent = [np.zeros(0) for _ in range(k)]
 
     def feed(self, ref: np.ndarray, code: np.ndarray, env_ns: np.ndarray, time_ns: np.ndarray,
              arbitration_id: np.ndarray, novelty: np.ndarray | None = None) -> GridAlerts:
@@ -395,7 +457,8 @@ class GridTracker:
                     r = slot_offsets(t[now], c[now], self._phase, self.model.period_s)
                     judged.append((ref[a:b][now], c[now], r, env_ns[a:b][now],
                                    time_ns[a:b][now], arbitration_id[a:b][now],
-                                   novelty[a:b][now], self._drift[c[now]]))
+                                   novelty[a:b][now], self._drift[c[now]],
+                                   self._early[c[now]], self._late[c[now]]))
         return self._judge(judged)
 
     def finish(self) -> GridAlerts:
@@ -409,15 +472,38 @@ class GridTracker:
         c = np.concatenate([p[1] for p in self._open])
         acquiring = np.isnan(self._phase)[c]
         step = np.full(self._phase.shape[0], np.nan)
-        r = block_offsets(t, c, self._phase, self.model.period_s, step)
+        moved = np.zeros(t.shape[0], bool)
+        r = block_offsets(t, c, self._phase, self.model.period_s, step, moved)
         self._track_drift(step)
+        self._track_jitter(c[moved], np.abs(r[moved]))
         waiting = self._waiting
         self._open, self._waiting, self._block = [], [], None
         if not waiting:
             return []
         ref, code, env, ns, ids, nov = (np.concatenate([w[i] for w in waiting])
                                         for i in range(6))
-        return [(ref, code, r[acquiring], env, ns, ids, nov, np.zeros(ref.shape[0]))]
+        return [(ref, code, r[acquiring], env, ns, ids, nov, np.zeros(ref.shape[0]),
+                 self._early[code], self._late[code])]
+
+    def _track_jitter(self, c: np.ndarray, size_s: np.ndarray) -> None:
+        # c, size_s: the block's grid frames in stream order (module doc: jitter tracking).
+        m = self.model
+        scales = m.offset_scale_s
+        if scales is None:
+            return
+        order = np.argsort(c, kind='stable')
+        c, size_s = c[order], size_s[order]
+        ids, first = np.unique(c, return_index=True)
+        for i, a, b in zip(ids.tolist(), first.tolist(), [*first[1:].tolist(), c.shape[0]],
+                           strict=True):
+            recent = np.concatenate([self._recent[i], size_s[a:b]])[-JITTER_WINDOW:]
+            self._recent[i] = recent
+            scale = scales[i]
+            if recent.shape[0] < JITTER_MIN_FRAMES or not np.isfinite(scale):
+                continue
+            factor = max(1.0, float(np.median(recent)) / float(scale))
+            self._early[i] = m.early_tol_s[i] * factor
+            self._late[i] = m.late_tol_s[i] * factor
 
     def _track_drift(self, step: np.ndarray) -> None:
         # A grid acquired or lost starts its CUSUMs afresh; an id without frames keeps them.
@@ -441,18 +527,17 @@ class GridTracker:
         if not parts:
             e = np.zeros(0, np.int64)
             return GridAlerts(e, e, e, out.build())
-        ref, c, r, env, ns, ids, nov, drift = (np.concatenate([p[i] for p in parts])
-                                               for i in range(8))
+        ref, c, r, env, ns, ids, nov, drift, tol_e, tol_l = (
+            np.concatenate([p[i] for p in parts]) for i in range(10))
         if len(parts) > 1:
             order = np.argsort(ref, kind='stable')
-            ref, c, r, env, ns, ids, nov, drift = (x[order] for x in (ref, c, r, env, ns, ids,
-                                                                      nov, drift))
+            ref, c, r, env, ns, ids, nov, drift, tol_e, tol_l = (
+                x[order] for x in (ref, c, r, env, ns, ids, nov, drift, tol_e, tol_l))
         n = ref.shape[0]
-        early = np.nonzero(r < -m.early_tol_s[c])[0]
-        late = np.nonzero(r > m.late_tol_s[c])[0]
-        out.add(early, -r[early], m.early_tol_s[c[early]], SEVERITY_MEDIUM,
-                'early vs clock grid [s]')
-        out.add(late, r[late], m.late_tol_s[c[late]], SEVERITY_LOW, 'late vs clock grid [s]')
+        early = np.nonzero(r < -tol_e)[0]
+        late = np.nonzero(r > tol_l)[0]
+        out.add(early, -r[early], tol_e[early], SEVERITY_MEDIUM, 'early vs clock grid [s]')
+        out.add(late, r[late], tol_l[late], SEVERITY_LOW, 'late vs clock grid [s]')
         drifting = np.nonzero(drift > 0)[0]
         out.add(drifting, drift[drifting], DRIFT_H, SEVERITY_MEDIUM,
                 'clock drift vs trained grid [CUSUM sigma]')
@@ -471,7 +556,7 @@ class GridTracker:
         prev_r = np.where(carried, self._last_r[c], r[pc])
         prev_env = np.where(carried, self._last_env[c], env[pc])
         prev_nov = np.where(carried, self._last_novel[c], nov[pc])
-        width = m.period_s[c] - m.early_tol_s[c] - m.late_tol_s[c]
+        width = m.period_s[c] - tol_e - tol_l
         pair = ((prev >= 0) | carried) & m.one_per_slot[c] & ((env - prev_env) * 1e-9 < width)
         self_extra = pair & ((nov > prev_nov)
                              | ((nov == prev_nov) & (np.abs(r) >= np.abs(prev_r))))
