@@ -17,10 +17,11 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from simdat_vehicle.can.frame import CanFrame
 from simdat_vehicle.ecu_states import BrakeState, PowertrainState, RadarTarget, SensorState
-from simdat_vehicle.protocol.cdr_codec import MessageCatalog, _simdat_msgs_dir
+from simdat_vehicle.protocol.cdr_codec import STANDARD_TYPES, MessageCatalog, _simdat_msgs_dir
 from simdat_vehicle.protocol.cdr_plan import Field
 from simdat_vehicle.protocol.world import Actor, WorldState
 
@@ -86,6 +87,31 @@ def same_bytes(obj: Any, type_name: str, stamp_ns: int = 0) -> None:
     fast = catalog().serialize(obj, type_name, stamp_ns)
     reference = catalog().serialize_rosbags(obj, type_name, stamp_ns)
     assert fast == reference, (type_name, obj, fast.hex(), reference.hex())
+
+
+def test_the_small_typestore_is_the_jazzy_store_on_every_recorded_type() -> None:
+    """The catalog's own typestore (ours + STANDARD_TYPES) gives the whole Jazzy store's field
+    definitions, schema text and RIHS01 hash for every simdat_msgs type and /clock's type."""
+    full = get_typestore(Stores.ROS2_JAZZY)
+    for path in sorted(_simdat_msgs_dir().glob('*.msg')):
+        full.register(get_types_from_msg(path.read_text(), f'simdat_msgs/msg/{path.stem}'))
+    small = MessageCatalog()
+    for name in STANDARD_TYPES:
+        assert small._store.fielddefs[name] == full.fielddefs[name], name
+    for name in [*MSG_TYPES, 'rosgraph_msgs/msg/Clock']:
+        assert small.msgdef(name) == full.generate_msgdef(name, ros_version=2)[0], name
+        assert small.type_hash(name) == full.hash_rihs01(name), name
+    assert not small._complete   # none of that needed the whole store
+
+
+def test_another_standard_type_brings_in_the_whole_jazzy_store() -> None:
+    """A type beyond the small store (a bag of someone else's) is still known, and ours stay."""
+    small = MessageCatalog()
+    twist = 'geometry_msgs/msg/Twist'
+    assert 'Vector3 linear' in small.msgdef(twist)
+    assert small._complete
+    assert small.type_hash('simdat_msgs/msg/CanFrame') == \
+        MessageCatalog().type_hash('simdat_msgs/msg/CanFrame')
 
 
 def test_every_message_type_is_covered() -> None:

@@ -24,6 +24,14 @@ from simdat_vehicle.protocol.cdr_plan import HEADER_TYPE, CdrPlan, Field, clock_
 
 NS_PER_S = 1_000_000_000
 _BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
+# The standard types that simdat_msgs and the recording (/clock) use, as ROS 2 Jazzy defines
+# them (rosbags' ROS2_JAZZY store; test_cdr_plan checks the definitions, hashes and schema
+# text equal to that store's).
+STANDARD_TYPES = {
+    'builtin_interfaces/msg/Time': 'int32 sec\nuint32 nanosec\n',
+    'std_msgs/msg/Header': 'builtin_interfaces/Time stamp\nstring frame_id\n',
+    'rosgraph_msgs/msg/Clock': 'builtin_interfaces/Time clock\n',
+}
 
 
 def _simdat_msgs_dir() -> Path:
@@ -41,8 +49,9 @@ _SHARED: dict[Path | None, MessageCatalog] = {}
 def shared_catalog() -> MessageCatalog:
     """This process's catalog of the installed simdat_msgs, built once.
 
-    Building one (a rosbags typestore of every Jazzy type plus ours) costs ~0.1 s, and a run
-    used to build one for its recorder and another to score itself; the catalog is not
+    Building one (a rosbags typestore of ours and the standard types they use, plus the
+    compiled plans) costs ~0.04 s, and a run used to build one for its recorder and another
+    to score itself; the catalog is not
     changed after it is built (its plan caches only grow), so every user can share it.
     """
     catalog = _SHARED.get(None)
@@ -55,25 +64,40 @@ class MessageCatalog:
     """Message definitions, type hashes and serializers of every recorded type."""
 
     def __init__(self, msg_dir: Path | None = None) -> None:
-        self._store: Typestore = get_typestore(Stores.ROS2_JAZZY)
         directory = msg_dir if msg_dir is not None else _simdat_msgs_dir()
         types: dict[str, Any] = {}
         for path in sorted(directory.glob('*.msg')):
             types.update(get_types_from_msg(path.read_text(), f'simdat_msgs/msg/{path.stem}'))
         if not types:
             raise CodecError(f'{directory}: no .msg files')
+        self._types = types
+        # Ours and the three standard types they and the recording use: the whole Jazzy
+        # store takes ~0.13 s to build (a run's first recorder paid it); any other type
+        # asked for brings it in (_full), with the same definitions of these.
+        self._store: Typestore = get_typestore(Stores.EMPTY)
+        for name, text in STANDARD_TYPES.items():
+            self._store.register(get_types_from_msg(text, name))
         self._store.register(types)
+        self._complete = False
         # Field plans per (dataclass, message type), built once: encoding is on the hot path.
         self._plans: dict[tuple[type, str], tuple[tuple[str, str, Any], ...]] = {}
         self._fast = CdrPlan(self.fields)
 
+    def _store_for(self, type_name: str) -> Typestore:
+        """The typestore, the whole Jazzy one if ``type_name`` is none of the small one's."""
+        if type_name not in self._store.fielddefs and not self._complete:
+            store = get_typestore(Stores.ROS2_JAZZY)
+            store.register(self._types)
+            self._store, self._complete = store, True
+        return self._store
+
     def msgdef(self, type_name: str) -> str:
         """The ros2msg schema text (definition plus its dependencies) of a type."""
-        return self._store.generate_msgdef(type_name, ros_version=2)[0]
+        return self._store_for(type_name).generate_msgdef(type_name, ros_version=2)[0]
 
     def type_hash(self, type_name: str) -> str:
         """RIHS01 type hash of type_name (rosbag2 metadata and MCAP schemas)."""
-        return self._store.hash_rihs01(type_name)
+        return self._store_for(type_name).hash_rihs01(type_name)
 
     def serialize(self, obj: Any, type_name: str, stamp_ns: int = 0) -> bytes:
         """CDR bytes of a core dataclass instance as message ``type_name`` (compiled plan).
@@ -88,7 +112,8 @@ class MessageCatalog:
 
     def serialize_rosbags(self, obj: Any, type_name: str, stamp_ns: int = 0) -> bytes:
         """The same bytes as ``serialize``, through rosbags message objects (the reference)."""
-        return bytes(self._store.serialize_cdr(self._build(obj, type_name, stamp_ns), type_name))
+        store = self._store_for(type_name)
+        return bytes(store.serialize_cdr(self._build(obj, type_name, stamp_ns), type_name))
 
     def serialize_clock_rosbags(self, time_ns: int) -> bytes:
         """The same bytes as ``serialize_clock``, through rosbags (the reference)."""
@@ -100,12 +125,12 @@ class MessageCatalog:
 
     def deserialize(self, data: bytes, type_name: str) -> Any:
         """Decode CDR bytes of type_name into a rosbags message object."""
-        return self._store.deserialize_cdr(data, type_name)
+        return self._store_for(type_name).deserialize_cdr(data, type_name)
 
     def fields(self, type_name: str) -> tuple[Field, ...]:
         """type_name's fields for the compiled plan, from the rosbags field definitions."""
         fields: list[Field] = []
-        for name, (node, spec) in self._store.fielddefs[type_name][1]:
+        for name, (node, spec) in self._store_for(type_name).fielddefs[type_name][1]:
             detail: Any = spec  # its shape depends on node (rosbags' union type)
             if name == 'header' and detail == HEADER_TYPE:
                 fields.append(Field(name, 'header'))
@@ -138,7 +163,7 @@ class MessageCatalog:
     def _make_plan(self, dc_type: type, type_name: str) -> tuple[tuple[str, str, Any], ...]:
         hints = typing.get_type_hints(dc_type)
         plan: list[tuple[str, str, Any]] = []
-        for name, (node, detail) in self._store.fielddefs[type_name][1]:
+        for name, (node, detail) in self._store_for(type_name).fielddefs[type_name][1]:
             if name == 'header' and detail == 'std_msgs/msg/Header':
                 plan.append((name, 'header', None))
             elif node == _SEQUENCE and detail[0] == (_BASE, ('uint8', 0)):
@@ -176,4 +201,4 @@ class MessageCatalog:
             else:
                 values[name] = [self._build(item, extra[1], stamp_ns)
                                 for item in getattr(obj, name)]
-        return self._store.types[type_name](**values)
+        return self._store_for(type_name).types[type_name](**values)
