@@ -64,5 +64,51 @@ def test_appender_bytes_equal_add_message_across_chunks() -> None:
     assert summary.statistics.message_count == len(messages)
 
 
+def _write_runs(messages: list[tuple[int, int, bytes, int]]) -> bytes:
+    """The same messages through ``add_many``: each run of one channel's messages in one call
+    (the flushes at the same messages as ``_write``)."""
+    stream = io.BytesIO()
+    writer = pinned_mcap_writer(stream)
+    writer.start(profile='ros2', library=MCAP_LIBRARY)
+    schema = writer.register_schema('t/msg/T', 'ros2msg', b'uint8[] data')
+    channels = [writer.register_channel(f'/c{k}', 'cdr', schema, {'k': str(k)})
+                for k in range(3)]
+    appender = MessageAppender.for_writer(writer, CHUNK_SIZE_BYTES)
+    assert appender is not None
+    k = 0
+    while k < len(messages):
+        channel, _, _, sequence = messages[k]
+        end = k + 1
+        while (end < len(messages) and messages[end][0] == channel and end % 400 != 0
+               and messages[end][3] == messages[end - 1][3] + 1):
+            end += 1
+        appender.add_many(channels[channel], [(t, d) for _, t, d, _ in messages[k:end]],
+                          sequence)
+        if (end - 1) % 400 == 399:
+            writer.flush()
+        k = end
+    writer.finish()
+    return stream.getvalue()
+
+
+def test_add_many_bytes_equal_add_message_across_chunks() -> None:
+    """Runs of one channel (long ones included, some over a chunk's size) give the file of
+    ``add_message`` one by one."""
+    for seed in (3, 4):
+        messages = _messages(seed, 6000)
+        # long same-channel runs too: sort blocks of 50 messages by channel, sequences renumbered
+        blocks = []
+        for start in range(0, len(messages), 50):
+            blocks += sorted(messages[start:start + 50], key=lambda m: m[0])
+        seq = [0, 0, 0]
+        renumbered = []
+        for channel, t, data, _ in blocks:
+            renumbered.append((channel, t, data, seq[channel]))
+            seq[channel] += 1
+        for case in (messages, renumbered):
+            assert _write_runs(case) == _write(case, False)
+    assert _write_runs([]) == _write([], False)
+
+
 def test_appender_on_an_empty_file_equals_add_message() -> None:
     assert _write([], True) == _write([], False)

@@ -17,11 +17,14 @@ a writer without chunking, ``MessageAppender.for_writer`` returns None and the c
 
 from __future__ import annotations
 
+import itertools
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from importlib import metadata
 from typing import Any
 
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import Writer
 
@@ -30,6 +33,20 @@ _MESSAGE_OPCODE = 0x05
 _MESSAGE_FIXED_BYTES = 22    # channel id (2) + sequence (4) + log time (8) + publish time (8)
 # opcode, record length, channel id, sequence, log time [ns], publish time [ns]
 _MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+_INDEX_HEAD = struct.Struct('<HI')   # channel id, records length [byte]
+
+
+class _PackedMessageIndex(MessageIndex):
+    """A MessageIndex whose ``write`` packs its records in one call: MessageIndex's bytes."""
+
+    def write(self, stream: RecordBuilder) -> None:
+        """Write the record (opcode, length, channel id, records length, the pairs)."""
+        records = self.records
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write(_INDEX_HEAD.pack(self.channel_id, 16 * len(records)))
+        stream.write(struct.pack(f'<{2 * len(records)}Q',
+                                 *itertools.chain.from_iterable(records)))
+        stream.finish_record()
 
 
 def _mcap_supported() -> bool:
@@ -88,8 +105,8 @@ class MessageAppender:
         offset = buffer.tell()
         index = builder.message_indices.get(channel_id)
         if index is None:
-            index = builder.message_indices[channel_id] = MessageIndex(channel_id=channel_id,
-                                                                       records=[])
+            index = builder.message_indices[channel_id] = _PackedMessageIndex(
+                channel_id=channel_id, records=[])
         index.records.append((log_time_ns, offset))
         builder.num_messages += 1
         buffer.write(_MESSAGE_HEAD.pack(_MESSAGE_OPCODE, _MESSAGE_FIXED_BYTES + len(data),
@@ -97,3 +114,46 @@ class MessageAppender:
         buffer.write(data)
         if buffer.tell() > self._chunk_size:
             self._finalize()
+
+    def add_many(self, channel_id: int, messages: Sequence[tuple[int, bytes]],
+                 sequence: int) -> None:
+        """``add`` for each (log time [ns], data) in order, sequence numbers counting up from
+        ``sequence``: the same records, statistics, indices and chunk ends."""
+        if not messages:
+            return
+        stats = self._stats
+        builder = self._builder
+        head = _MESSAGE_HEAD.pack
+        chunk_size = self._chunk_size
+        times = [t for t, _ in messages]
+        low, high = min(times), max(times)
+        if stats.message_count == 0 or low < stats.message_start_time:
+            stats.message_start_time = low
+        if high > stats.message_end_time:
+            stats.message_end_time = high
+        stats.channel_message_counts[channel_id] += len(messages)
+        stats.message_count += len(messages)
+        buffer = builder.record_writer._buffer
+        index = None
+        for log_time_ns, data in messages:
+            if builder.num_messages == 0:   # the first message of a chunk
+                builder.message_start_time = log_time_ns
+                buffer = builder.record_writer._buffer
+                index = None
+            elif log_time_ns < builder.message_start_time:
+                builder.message_start_time = log_time_ns
+            if log_time_ns > builder.message_end_time:
+                builder.message_end_time = log_time_ns
+            if index is None:
+                index = builder.message_indices.get(channel_id)
+                if index is None:
+                    index = builder.message_indices[channel_id] = _PackedMessageIndex(
+                        channel_id=channel_id, records=[])
+            index.records.append((log_time_ns, buffer.tell()))
+            builder.num_messages += 1
+            buffer.write(head(_MESSAGE_OPCODE, _MESSAGE_FIXED_BYTES + len(data), channel_id,
+                              sequence, log_time_ns, log_time_ns))
+            buffer.write(data)
+            sequence += 1
+            if buffer.tell() > chunk_size:
+                self._finalize()   # resets the builder: num_messages 0, a new buffer

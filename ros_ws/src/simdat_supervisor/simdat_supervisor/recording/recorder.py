@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import struct
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from simdat_supervisor.can.forensic_bus import BusWindow
 from simdat_supervisor.errors import RecordingError
@@ -19,6 +19,7 @@ from simdat_supervisor.recording.parquet_writer import PARQUET_OPTIONS, ROW_GROU
 from simdat_supervisor.recording.rosbag2_writer import Rosbag2Writer, TopicQos, recording_options
 from simdat_supervisor.recording.tables import RunTables
 from simdat_supervisor.run.clients import ClientSpec
+from simdat_vehicle.can.frame import CanFrame
 from simdat_vehicle.protocol.cdr_codec import MessageCatalog, shared_catalog
 from simdat_vehicle.protocol.step import StepResult
 from simdat_vehicle.protocol.world import WorldState
@@ -42,6 +43,11 @@ class StreamHasher:
     def update(self, log_time_ns: int, data: bytes) -> None:
         """Add one message (log time [ns] and bytes) to the stream's hash."""
         self._hash.update(_STREAM_ITEM.pack(log_time_ns, len(data)) + data)   # one C call
+
+    def update_many(self, messages: Sequence[tuple[int, bytes]]) -> None:
+        """``update`` for each (log time [ns], bytes) in order (one hash update)."""
+        pack = _STREAM_ITEM.pack
+        self._hash.update(b''.join([pack(t, len(data)) + data for t, data in messages]))
 
     def hexdigest(self) -> str:
         """The stream's SHA-256 (hex)."""
@@ -91,6 +97,7 @@ class RunRecorder:
         self.failure: RecordingError | None = None   # the first write that failed
         for topic, type_name, qos in topic_plan(clients):
             self._add(topic, type_name, qos)
+        self._frame_serializer = self.catalog.serializer(CanFrame, 'simdat_msgs/msg/CanFrame')
 
     def _add(self, topic: str, type_name: str, qos: TopicQos) -> None:
         self.bag.add_topic(topic, type_name, self.catalog.msgdef(type_name),
@@ -130,13 +137,11 @@ class RunRecorder:
             state = results[spec.name].state
             self._write(spec.state_topic, stamp_ns,
                         catalog.serialize(state, spec.state_type, stamp_ns))
-        if window.frames:   # the bulk of a tick's messages: the calls bound once
-            write, hash_frame = self.bag.write, self._hashers[FRAMES_TOPIC].update
-            serialize = catalog.serialize
-            for frame in window.frames:
-                data = serialize(frame, 'simdat_msgs/msg/CanFrame')
-                write(FRAMES_TOPIC, frame.bus_time_ns, data)
-                hash_frame(frame.bus_time_ns, data)
+        if window.frames:   # the bulk of a tick's messages: written and hashed in one call
+            serialize = self._frame_serializer
+            messages = [(frame.bus_time_ns, serialize(frame)) for frame in window.frames]
+            self.bag.write_many(FRAMES_TOPIC, messages)
+            self._hashers[FRAMES_TOPIC].update_many(messages)
         clock_ns = stamp_ns + tick_period_ns
         self._write(CLOCK_TOPIC, clock_ns, catalog.serialize_clock(clock_ns))
         self.bag.end_tick()

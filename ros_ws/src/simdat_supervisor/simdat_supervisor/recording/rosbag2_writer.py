@@ -31,7 +31,7 @@ import os
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, Sequence
 
 import yaml
 from mcap.writer import CompressionType, IndexType, Writer
@@ -232,6 +232,30 @@ class Rosbag2Writer:
         if log_time_ns > span.end_ns:
             span.end_ns = log_time_ns
         span.count += 1
+
+    def write_many(self, topic: str, messages: Sequence[tuple[int, bytes]]) -> None:
+        """``write`` each (log time [ns], CDR bytes) of ``topic`` in order, in one call."""
+        if self._failed:
+            raise RecordingError(f'{self.mcap_path}: an earlier write failed')
+        if not messages:
+            return
+        if self._append is None:
+            for log_time_ns, data in messages:
+                self.write(topic, log_time_ns, data)
+            return
+        span = self._span
+        entry = span.topics[topic]
+        try:
+            self._append.add_many(entry.channel_id, messages, entry.count)
+        except OSError as err:
+            raise self._error(err) from err
+        entry.count += len(messages)
+        high = max(t for t, _ in messages)
+        if span.start_ns is None:
+            span.start_ns = messages[0][0]
+        if high > span.end_ns:
+            span.end_ns = high
+        span.count += len(messages)
 
     def flush(self) -> None:
         """Push buffered bytes to the OS (the chunk in progress stays in memory)."""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -105,6 +106,10 @@ class MessageCatalog:
         stamp_ns [ns] fills the std_msgs/Header, if the type has one.
         """
         return self._fast.serialize(obj, type_name, stamp_ns)
+
+    def serializer(self, dc_type: type, type_name: str) -> Callable[..., bytes]:
+        """``serialize`` bound to one (dataclass, message type): ``f(obj, stamp_ns=0)``."""
+        return self._fast.serializer(dc_type, type_name)
 
     def serialize_clock(self, time_ns: int) -> bytes:
         """CDR bytes of a rosgraph_msgs/Clock at time_ns simulated nanoseconds."""

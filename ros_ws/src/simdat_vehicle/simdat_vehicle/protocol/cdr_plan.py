@@ -200,6 +200,17 @@ class CdrPlan:
         self.encoder(type(obj), type_name)(obj, stamp_ns, buf)
         return bytes(buf)
 
+    def serializer(self, dc_type: type, type_name: str) -> Callable[..., bytes]:
+        """``serialize`` bound to one (dataclass, type): ``f(obj, stamp_ns=0) -> bytes``,
+        without the per-call encoder look-up (the recorder's per-frame path)."""
+        encode = self.encoder(dc_type, type_name)
+
+        def serialize(obj: Any, stamp_ns: int = 0) -> bytes:
+            buf = bytearray(ENCAPSULATION)
+            encode(obj, stamp_ns, buf)
+            return bytes(buf)
+        return serialize
+
 
 def clock_bytes(time_ns: int) -> bytes:
     """CDR bytes of a rosgraph_msgs/Clock at time_ns simulated nanoseconds."""
