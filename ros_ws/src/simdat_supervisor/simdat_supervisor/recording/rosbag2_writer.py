@@ -49,9 +49,16 @@ RUN_INFO_RECORD = 'simdat_run'
 _DURATION_MAX = {'sec': 9223372036, 'nsec': 854775807}
 
 
-def dump_yaml(document: object) -> str:
-    """YAML text with every formatting option pinned (PyYAML version in the manifest)."""
-    return yaml.dump(document, Dumper=yaml.SafeDumper, sort_keys=False,
+# libyaml's emitter when PyYAML has it (~6x faster on metadata.yaml, ~5 ms a run): the same
+# text as the pure-Python SafeDumper on what is written here (plain keys, ints, short ASCII
+# strings, nested lists and maps; test_rosbag2_writer compares both on a real run's metadata).
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
+def dump_yaml(document: object, dumper: type = _DUMPER) -> str:
+    """YAML text with every formatting option pinned (PyYAML version in the manifest);
+    ``dumper`` the PyYAML Dumper class (default libyaml's safe dumper, if built in)."""
+    return yaml.dump(document, Dumper=dumper, sort_keys=False,
                      default_flow_style=False, allow_unicode=False, width=100, indent=2,
                      line_break='\n', explicit_start=False, explicit_end=False)
 
