@@ -7,6 +7,9 @@ per-phase tick cost and the CPU time of every process, for the graph in separate
 
 'stock' is the same lockstep graph with rclpy's SingleThreadedExecutor in every node
 (SIMDAT_EXECUTOR=single) instead of simdat_vehicle/ros/lean_executor.py's LeanExecutor.
+'awake' is the idle lockstep graph with the supervisor's ``cpu_wake_latency_us:=0`` (idle CPUs
+poll instead of halting while the run lasts: run/cpu_wake.py; needs root, else the row is the
+idle one and the supervisor's log says so); an older tree is not asked for it.
 
 ``--tree DIR`` also runs this script against another built checkout (its tools/env.sh, its
 packages, its tests/scenarios/<same file name>) in a subprocess first, so an old tree and this
@@ -55,14 +58,16 @@ from simdat_vehicle.scenario.config import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / 'tests' / 'scenarios' / 'short_kinematic.yaml'
-CONFIGURATIONS = ('inprocess', 'lockstep', 'stress', 'stock', 'events')
+CONFIGURATIONS = ('inprocess', 'lockstep', 'awake', 'stress', 'stock', 'events')
 LABELS = {'inprocess': 'inprocess (no DDS)', 'lockstep': 'lockstep, idle',
+          'awake': 'lockstep, idle, CPUs polling',
           'stress': 'lockstep, stress-ng --cpu 2',
           'stock': 'lockstep, rclpy executor',
           'events': 'lockstep, EventsExecutor clients'}
 # What each lockstep configuration sets in the nodes' environment (lean_executor.py).
 EXECUTOR_ENV = {'stock': {'SIMDAT_EXECUTOR': 'single'},
                 'events': {'SIMDAT_EXECUTOR': 'events'}}
+SUPERVISOR_PARAMS = {'awake': {'cpu_wake_latency_us': 0}}
 OLD_TREE_CONFIGURATIONS = ('inprocess', 'lockstep', 'stress', 'events')
 """What a tree older than the lean executor knows; other configurations are not asked of it."""
 _CLK_TCK = os.sysconf('SC_CLK_TCK')
@@ -130,10 +135,12 @@ def measure(config: RunConfig, *, domain_id: int = 211,
     return lockstep(config, domain_id, env or {})
 
 
-def lockstep(config: RunConfig, domain_id: int, env: dict[str, str]) -> dict[str, Any] | None:
+def lockstep(config: RunConfig, domain_id: int, env: dict[str, str],
+             supervisor_params: dict[str, Any] | None = None) -> dict[str, Any] | None:
     """One lockstep run: its summary plus 'cpu_ms_per_tick', or None if it aborted on a stall."""
     sampler = _CpuSampler()
-    with LockstepGraph(config, domain_id=domain_id, env=env, log=sampler.log) as graph:
+    with LockstepGraph(config, domain_id=domain_id, env=env, log=sampler.log,
+                       supervisor_params=supervisor_params or {}) as graph:
         sampler.graph = graph
         graph.start_clients()
         graph.start_supervisor()
@@ -195,7 +202,8 @@ def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, 
             domain_id: int = 211) -> dict[str, Any]:
     """Measure one scenario in each configuration and return the figures as a dict.
 
-    ``configurations``: any of 'inprocess', 'lockstep' (idle), 'stress' (lockstep under
+    ``configurations``: any of 'inprocess', 'lockstep' (idle), 'awake' (idle, the
+    supervisor holding cpu_wake_latency_us:=0), 'stress' (lockstep under
     ``stress-ng --cpu 2``, skipped if stress-ng is missing), 'stock' (lockstep with rclpy's
     SingleThreadedExecutor in every node instead of LeanExecutor: SIMDAT_EXECUTOR=single),
     'events' (lockstep with rclpy's EventsExecutor in the clients; it has been seen to
@@ -236,7 +244,8 @@ def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, 
                     break
                 env = EXECUTOR_ENV.get(configuration, {})
                 try:
-                    summary = lockstep(config, next_domain, env)
+                    summary = lockstep(config, next_domain, env,
+                                       SUPERVISOR_PARAMS.get(configuration))
                 finally:
                     next_domain += 1
                     if stress is not None:
@@ -319,7 +328,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or '').splitlines()[0])
     parser.add_argument('--duration', type=float, default=10.0, help='simulated seconds')
     parser.add_argument('--scenario', type=Path, default=SCENARIO)
-    parser.add_argument('--configs', default='inprocess,lockstep,stress',
+    parser.add_argument('--configs', default='inprocess,lockstep,awake,stress',
                         help=f'comma-separated, of {",".join(CONFIGURATIONS)}')
     parser.add_argument('--repeat', type=int, default=1, help='runs per configuration '
                         '(the median is reported)')

@@ -31,7 +31,7 @@ SUPERVISOR = ('simdat_supervisor', 'supervisor')
 BRAKE = ('simdat_vehicle', 'brake')
 SUPERVISOR_PARAMS = ('scenario', 'output_dir', 'seed', 'duration_s', 'tick_period_s', 'clients',
                      'stall_timeout_s', 'stall_policy', 'startup_timeout_s', 'interconnect',
-                     'mode', 'can_interface', 'can_channel', 'can_options')
+                     'mode', 'can_interface', 'can_channel', 'can_options', 'cpu_wake_latency_us')
 
 
 def _run(node: tuple[str, str], *args: str, domain_id: int) -> subprocess.CompletedProcess[str]:
@@ -52,6 +52,8 @@ def _run(node: tuple[str, str], *args: str, domain_id: int) -> subprocess.Comple
     (SUPERVISOR, 'tick_period_s:=-1.0', 'tick_period_s: -1.0 is below the minimum (range 0.001 '
      '.. 1)'),
     (SUPERVISOR, 'scenario:=/nonexistent.yaml', '/nonexistent.yaml'),
+    (SUPERVISOR, 'cpu_wake_latency_us:=-2', 'cpu_wake_latency_us: -2 is below the minimum '
+     '(range -1 .. 2147483647)'),
     (BRAKE, 'step_delay_s:=-1.0', 'step_delay_s: -1.0 is below the minimum (range 0 .. 3600)'),
     (BRAKE, 'exit_on_run_end:=3', 'exit_on_run_end: expected a bool'),
     (BRAKE, 'mode:=sync', "mode: 'sync' is not one of lockstep, async"),

@@ -20,11 +20,12 @@ from simdat_ids.demo import DEMO_SCENARIO_PATH
 from simdat_ids.evaluation.sim_eval import summarize_run
 from simdat_supervisor.can.bus_client import open_bridge
 from simdat_supervisor.can.live_bus import DEFAULT_CHANNEL, DEFAULT_INTERFACE
-from simdat_supervisor.errors import EXIT_INTERRUPTED, SimdatError, StallError
+from simdat_supervisor.errors import EXIT_INTERRUPTED, ConfigError, SimdatError, StallError
 from simdat_supervisor.lockstep.engine import Commit, InProcessTransport
 from simdat_supervisor.recording.integrity import load_signing_key, sign_manifest
 from simdat_supervisor.recording.manifest import read_manifest
 from simdat_supervisor.run.clients import CLIENTS, DEFAULT_CLIENTS, client_specs, default_clients
+from simdat_supervisor.run.cpu_wake import NOT_REQUESTED
 from simdat_supervisor.run.graph_runner import LockstepGraph, default_domain_id
 from simdat_supervisor.run.progress import Progress
 from simdat_supervisor.run.session import (
@@ -72,6 +73,10 @@ def add_subparser(subparsers: Any) -> None:
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or per pid)')
     parser.add_argument('--quiet', action='store_true', help='do not stream node logs')
+    parser.add_argument('--cpu-wake-latency-us', type=int, default=NOT_REQUESTED, metavar='US',
+                        help='lockstep: while the run lasts, CPUs wake within US microseconds '
+                        '(PM QoS via /dev/cpu_dma_latency, needs root; 0: idle CPUs poll, the '
+                        'fastest wake-ups on a VM; default: leave the system as it is)')
     parser.add_argument('--sign-key', type=Path, default=None, metavar='KEY.pem',
                         help='sign the manifest with this Ed25519 private key (PEM)')
     parser.add_argument('--report', nargs='?', const='', default=None, metavar='FILE',
@@ -143,7 +148,8 @@ def run_inprocess(config: RunConfig) -> dict[str, Any]:
             'interrupted': outcome.interrupted}
 
 
-def run_lockstep(config: RunConfig, domain_id: int, quiet: bool) -> dict[str, Any]:
+def run_lockstep(config: RunConfig, domain_id: int, quiet: bool,
+                 cpu_wake_latency_us: int = NOT_REQUESTED) -> dict[str, Any]:
     """Run the graph, one process per node, on ROS_DOMAIN_ID domain_id; returns the run summary."""
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
@@ -158,7 +164,10 @@ def run_lockstep(config: RunConfig, domain_id: int, quiet: bool) -> dict[str, An
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.default_int_handler) if main_thread else None
     try:
-        with LockstepGraph(config, domain_id=domain_id, log=None if quiet else log) as graph:
+        wake = ({} if cpu_wake_latency_us == NOT_REQUESTED
+                else {'cpu_wake_latency_us': cpu_wake_latency_us})
+        with LockstepGraph(config, domain_id=domain_id, log=None if quiet else log,
+                           supervisor_params=wake) as graph:
             graph.start_clients()
             graph.start_supervisor()
             try:
@@ -219,6 +228,9 @@ def print_summary(config: RunConfig, summary: dict[str, Any]) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run and record a scenario in the chosen mode."""
     config = config_from_args(args)
+    if not NOT_REQUESTED <= args.cpu_wake_latency_us <= 2 ** 31 - 1:
+        raise ConfigError(f'--cpu-wake-latency-us: {args.cpu_wake_latency_us} is not in '
+                          '[-1, 2147483647]')
     if args.sign_key is not None:
         load_signing_key(args.sign_key)   # a bad key fails now, not after the run
     if config.mode == 'inprocess':
@@ -228,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
         gc.collect()
     else:
         domain_id = args.domain_id if args.domain_id is not None else default_domain_id()
-        summary = run_lockstep(config, domain_id, args.quiet)
+        summary = run_lockstep(config, domain_id, args.quiet, args.cpu_wake_latency_us)
     if args.sign_key is not None:
         key_id = sign_manifest(Path(summary['run_dir']), args.sign_key)
         print(f'signed:     ed25519 key sha256 {key_id}')

@@ -45,6 +45,7 @@ from simdat_supervisor.ros.transport import (
     refuse_other_supervisors,
 )
 from simdat_supervisor.run.clients import CLIENTS, DEFAULT_CLIENTS, client_specs, default_clients
+from simdat_supervisor.run.cpu_wake import NOT_REQUESTED, CpuWakeLatency
 from simdat_supervisor.run.interrupt import InterruptGuard
 from simdat_supervisor.run.progress import Progress
 from simdat_supervisor.run.session import (
@@ -117,6 +118,10 @@ def supervisor_param_specs(scenario: ScenarioConfig | None) -> tuple[ParamSpec, 
         ParamSpec('can_interface', DEFAULT_INTERFACE, 'Live Mode: python-can interface'),
         ParamSpec('can_channel', DEFAULT_CHANNEL, 'Live Mode: python-can channel'),
         ParamSpec('can_options', '', 'Live Mode: python-can kwargs KEY=VALUE,...'),
+        ParamSpec('cpu_wake_latency_us', NOT_REQUESTED, 'while the run lasts, CPUs wake '
+                  'within this many us (PM QoS /dev/cpu_dma_latency, needs root; 0: idle CPUs '
+                  'poll, faster wake-ups on a VM); -1 leaves the system as it is',
+                  minimum=NOT_REQUESTED, maximum=2 ** 31 - 1),
     )
 
 
@@ -142,6 +147,7 @@ class SupervisorParams:
     can_interface: str
     can_channel: str
     can_options: str
+    cpu_wake_latency_us: int
 
 
 class SupervisorNode(Node):
@@ -265,6 +271,7 @@ def main(args: list[str] | None = None) -> None:
     reason = ''
     ticks = [0, 0]  # committed, planned: for the run-end notice on every exit path
     lockstep = node.params.mode == 'lockstep'
+    wake = CpuWakeLatency(node.params.cpu_wake_latency_us)
     try:
         config = node.run_config()
         load_run_scenario(config)  # fail on a bad scenario before waiting for anyone
@@ -277,6 +284,8 @@ def main(args: list[str] | None = None) -> None:
                      '(not reproducible by design)')
         else:
             node.add_state_publishers(config)
+            if wake.latency_us != NOT_REQUESTED:
+                log.info(wake.hold())  # until the run ends (finally below)
             guard = InterruptGuard()   # Ctrl-C: stop at a tick boundary, finalise
             transport = RosTransport(node, executor, client_specs(config.clients),
                                      config.stall_timeout_s, config.stall_policy,
@@ -327,6 +336,7 @@ def main(args: list[str] | None = None) -> None:
         # A shutdown that hung after the summary (seen once in CI) leaves every thread's stack
         # in the log before the runner's 30 s grace ends.
         faulthandler.dump_traceback_later(_SHUTDOWN_DUMP_S, exit=False)
+        wake.release()
         if lockstep and rclpy.ok():  # clients with exit_on_run_end:=true end with the run
             node.publish_run_end(_run_end(node, (ticks[0], ticks[1]), reason))
         executor.shutdown()
