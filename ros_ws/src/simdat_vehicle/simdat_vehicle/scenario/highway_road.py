@@ -40,6 +40,12 @@ from highway_env.road.lane import StraightLane  # noqa: E402
 from highway_env.road.road import Road  # noqa: E402
 from highway_env.vehicle.objects import Landmark  # noqa: E402
 
+from simdat_vehicle.scenario import highway_numpy  # noqa: E402
+
+# The IDM's and the steering controller's scalar np.clip calls without numpy's dispatch (same
+# values and types; highway_numpy.py).
+highway_numpy.install()
+
 VECTORISE_FROM = 8
 """Fewest vehicles for the vectorised loops: below, numpy's per-call overhead costs more than
 the Python loops it replaces (``bench/models.py --highway-only``: slower at 5 vehicles, faster
