@@ -6,7 +6,9 @@ import pytest
 
 pytest.importorskip('highway_env')
 
-from highway_env.road.road import Road  # noqa: E402
+import numpy as np  # noqa: E402
+from highway_env.road.lane import SineLane, StraightLane  # noqa: E402
+from highway_env.road.road import Road, RoadNetwork  # noqa: E402
 
 from simdat_vehicle.scenario import backend as scenario_backend  # noqa: E402
 from simdat_vehicle.scenario import highway_road  # noqa: E402
@@ -21,8 +23,11 @@ def _pair(vehicles: int, density: float, seed: int, monkeypatch: pytest.MonkeyPa
     fast = scenario_backend.ScenarioBackend(scenario, seed)
     with monkeypatch.context() as patch:
         patch.setattr(highway_road, 'FastRoad', Road)
+        patch.setattr(highway_road, 'FastRoadNetwork', RoadNetwork)
         reference = scenario_backend.ScenarioBackend(scenario, seed)
     assert type(fast.road) is highway_road.FastRoad and type(reference.road) is Road
+    assert type(fast.road.network) is highway_road.FastRoadNetwork
+    assert type(reference.road.network) is RoadNetwork
     return fast, reference
 
 
@@ -55,3 +60,47 @@ def test_neighbour_vehicles_on_every_lane_match(monkeypatch: pytest.MonkeyPatch)
                 want = reference.road.neighbour_vehicles(theirs, index)
                 as_index = [None if v is None else fast.road.vehicles.index(v) for v in got]
                 assert as_index == [None if v is None else position[id(v)] for v in want]
+
+
+@pytest.mark.parametrize('lanes', [1, 2, 3, 5])
+def test_closest_lane_equals_highway_env(lanes: int) -> None:
+    """FastRoadNetwork.get_closest_lane_index against RoadNetwork's on random positions and
+    headings, on lane borders (equal distances: the first lane wins), before and after the
+    road's ends, and with a lane it cannot plan (a SineLane: highway-env's own search)."""
+    fast = RoadNetwork.straight_road_network(lanes, length=500.0,
+                                             net=highway_road.FastRoadNetwork())
+    reference = RoadNetwork.straight_road_network(lanes, length=500.0)
+    rng = np.random.default_rng(lanes)
+    width = StraightLane.DEFAULT_WIDTH
+    points = [(x, y) for x in (-30.0, 0.0, 250.0, 500.0, 530.0)
+              for y in np.arange(-1, lanes + 1) * width / 2]   # on centres and borders
+    points += [tuple(p) for p in rng.uniform([-50, -2 * width], [550, (lanes + 1) * width],
+                                             (400, 2))]
+    headings = [0.0, -0.0, 0.3, -3.0, np.pi, 7.0, np.float64(0.01)]
+    for x, y in points:
+        for heading in headings:
+            position = np.array([x, y], dtype=float)
+            assert fast.get_closest_lane_index(position, heading) == \
+                reference.get_closest_lane_index(position, heading), (x, y, heading)
+        assert fast.get_closest_lane_index(position) == reference.get_closest_lane_index(
+            position)
+    assert fast._plan is not None and len(fast._plan) == lanes
+    # a next road segment (other starts and lengths: the s terms decide), then a lane
+    # FastRoadNetwork cannot plan
+    for net in (fast, reference):
+        net.add_lane('1', '2', StraightLane([500.0, 0.0], [900.0, 0.0]))
+        net.add_lane('2', '3', StraightLane([900.0, width], [1200.0, width]))
+    for x in (480.0, 499.0, 500.0, 510.0, 880.0, 900.0, 920.0, 1250.0, -10.0):
+        for y in (-width, 0.0, width / 2, width, 2 * width):
+            position = np.array([x, y], dtype=float)
+            assert fast.get_closest_lane_index(position, 0.1) == \
+                reference.get_closest_lane_index(position, 0.1), (x, y)
+    assert fast._plan is not None and len(fast._plan) == lanes + 2
+    sine = SineLane([0.0, 20.0], [500.0, 20.0], amplitude=2.0, pulsation=0.1, phase=0.0)
+    fast.add_lane('3', '4', sine)
+    reference.add_lane('3', '4', sine)
+    for x, y in points[:60]:
+        position = np.array([x, y], dtype=float)
+        assert fast.get_closest_lane_index(position, 0.2) == \
+            reference.get_closest_lane_index(position, 0.2)
+    assert fast._plan is None

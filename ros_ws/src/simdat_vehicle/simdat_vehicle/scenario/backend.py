@@ -200,7 +200,7 @@ class ScenarioBackend(_TickedBackend):
     def __init__(self, scenario: ScenarioConfig, seed: int) -> None:
         # heavy imports, only when used; highway_road first: it keeps highway-env's
         # environments (pandas, pygame) from loading
-        from simdat_vehicle.scenario.highway_road import FastRoad  # isort: skip
+        from simdat_vehicle.scenario.highway_road import FastRoad, FastRoadNetwork  # isort: skip
         from highway_env.road.road import RoadNetwork  # isort: skip
         from highway_env.vehicle.behavior import IDMVehicle  # isort: skip
         from highway_env.vehicle.kinematics import Vehicle  # isort: skip
@@ -220,7 +220,8 @@ class ScenarioBackend(_TickedBackend):
         env = scenario.environment
         self.road = FastRoad(
             network=RoadNetwork.straight_road_network(env.lanes, length=env.road_length_m,
-                                                      speed_limit=30.0),
+                                                      speed_limit=30.0,
+                                                      net=FastRoadNetwork()),
             np_random=component_rng(seed, 'scenario.highway'),
             record_history=False)
         network = self.road.network

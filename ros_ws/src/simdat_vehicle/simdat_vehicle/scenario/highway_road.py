@@ -17,6 +17,11 @@ these two loops find their answer:
   version of its own spherical pre-check, widened by 1 um so rounding can only add pairs; a
   pair that fails highway-env's pre-check changes nothing, so skipping it is exact.
 
+``FastRoadNetwork`` finds a vehicle's closest lane (every vehicle, every step) with highway-env's
+distance, computed in plain floats: on axis-aligned straight lanes the local coordinates are
+exact (products with 0 and +-1), and lanes of one heading share its heading term, so the
+distances and the first-minimum choice are highway-env's.
+
 ``tests`` compare both against highway-env's originals on random traffic.
 """
 
@@ -37,7 +42,7 @@ if 'highway-v0' not in registry:
     register(id='highway-v0', entry_point='highway_env.envs.highway_env:HighwayEnv')
 
 from highway_env.road.lane import StraightLane  # noqa: E402
-from highway_env.road.road import Road  # noqa: E402
+from highway_env.road.road import LaneIndex, Road, RoadNetwork  # noqa: E402
 from highway_env.vehicle.objects import Landmark  # noqa: E402
 
 from simdat_vehicle.scenario import highway_numpy  # noqa: E402
@@ -52,6 +57,68 @@ the Python loops it replaces (``bench/models.py --highway-only``: slower at 5 ve
 at 10; both paths give the same answers, so the switch changes no recording)."""
 PRECHECK_MARGIN_M = 1e-6
 """Widening of the collision pre-check [m]: far above rounding, far below any vehicle size."""
+
+
+class FastRoadNetwork(RoadNetwork):
+    """A RoadNetwork whose closest-lane search skips numpy on axis-aligned straight lanes."""
+
+    _plan: tuple[tuple[LaneIndex, float, float, float, float, float, float, float, int],
+                 ...] | None = None
+    _headings: list[StraightLane] = []
+    _planned_lanes = -1
+
+    def add_lane(self, _from: str, _to: str, lane: Any) -> None:
+        """RoadNetwork.add_lane; the closest-lane plan is built again on the next search."""
+        super().add_lane(_from, _to, lane)
+        self._planned_lanes = -1
+
+    def _make_plan(self) -> None:
+        """Per lane, in highway-env's search order: index, start, direction, lateral direction,
+        length, heading group; None if any lane is not an axis-aligned StraightLane."""
+        plan = []
+        headings: list[StraightLane] = []
+        exact = (-1.0, 0.0, 1.0)
+        for _from, to_dict in self.graph.items():
+            for _to, lanes in to_dict.items():
+                for _id, lane in enumerate(lanes):
+                    if type(lane) is not StraightLane:
+                        self._plan, self._planned_lanes = None, 0
+                        return
+                    sx, sy = (float(v) for v in lane.start)
+                    c0, c1 = (float(v) for v in lane.direction)
+                    l0, l1 = (float(v) for v in lane.direction_lateral)
+                    if not all(v in exact for v in (c0, c1, l0, l1)):
+                        self._plan, self._planned_lanes = None, 0
+                        return
+                    group = next((k for k, other in enumerate(headings)
+                                  if other.heading == lane.heading), len(headings))
+                    if group == len(headings):
+                        headings.append(lane)
+                    plan.append(((_from, _to, _id), sx, sy, c0, c1, l0, l1,
+                                 float(lane.length), group))
+        self._plan, self._headings = tuple(plan), headings
+        self._planned_lanes = len(plan)
+
+    def get_closest_lane_index(self, position: np.ndarray,
+                               heading: float | None = None) -> LaneIndex:
+        """RoadNetwork.get_closest_lane_index: the same distances, the first of the minima."""
+        if self._planned_lanes < 0:
+            self._make_plan()
+        plan = self._plan
+        if heading is None or not plan:
+            return super().get_closest_lane_index(position, heading)
+        # distance_with_heading's angle term, once per lane heading (heading_at(s) of a
+        # StraightLane does not depend on s)
+        angles = [np.abs(lane.local_angle(heading, 0.0)) for lane in self._headings]
+        px, py = position.tolist()
+        best, best_index = None, plan[0][0]
+        for index, sx, sy, c0, c1, l0, l1, length, group in plan:
+            dx, dy = px - sx, py - sy
+            s, r = dx * c0 + dy * c1, dx * l0 + dy * l1
+            distance = abs(r) + max(s - length, 0) + max(0 - s, 0) + 1.0 * angles[group]
+            if best is None or distance < best:
+                best, best_index = distance, index
+        return best_index
 
 
 class FastRoad(Road):
