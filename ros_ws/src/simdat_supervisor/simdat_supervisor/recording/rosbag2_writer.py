@@ -17,7 +17,7 @@ tick whose /clock message (the last of a tick) is in a completed chunk: at most 
 whatever the message sizes. Chunks end at tick counts, never at wall-clock times, so the
 bytes stay a function of the scenario and seed; ``bench/recording.py`` measures the cost.
 The fsync makes a finished chunk survive a power loss too, not only a killed process. It runs
-in a thread of its own while the next ticks compute (``os.fsync`` releases the GIL; it is
+on a worker thread of its own while the next ticks compute (``os.fsync`` releases the GIL; it is
 I/O wait, ~1-5 ms a chunk here, which the tick loop used to sit out): each chunk's fsync is
 waited for before the next one starts and before the file is closed, so after a power loss
 at most the last two chunks' ticks can be missing, and an fsync error still fails the
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import functools
 import os
-import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO, Sequence
@@ -109,37 +109,39 @@ def _qos_yaml(qos: TopicQos) -> str:
 
 
 class _BackgroundFsync:
-    """``os.fsync`` of one file in a thread of its own, at most one at a time.
+    """``os.fsync`` of one file on a worker thread of its own, at most one at a time.
 
-    ``start`` waits for the previous fsync, re-raises its error, then starts the next;
-    ``wait`` waits for the one in flight and re-raises its error (OSError).
+    ``start`` waits for the previous fsync, re-raises its error, then queues the next; ``wait``
+    waits for the one in flight and re-raises its error (OSError); ``close`` also ends the
+    worker. One worker per file, made on the first fsync: a thread start costs ~0.1-0.2 ms.
     """
 
     def __init__(self, fd: int) -> None:
         self._fd = fd
-        self._thread: threading.Thread | None = None
-        self._error: OSError | None = None
-
-    def _run(self) -> None:
-        try:
-            os.fsync(self._fd)
-        except OSError as err:
-            self._error = err
+        self._pool: ThreadPoolExecutor | None = None
+        self._future: Future[None] | None = None
 
     def start(self) -> None:
         """Begin an fsync of the file (after the previous one has finished)."""
         self.wait()
-        self._thread = threading.Thread(target=self._run, name='simdat-fsync', daemon=True)
-        self._thread.start()
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='simdat-fsync')
+        self._future = self._pool.submit(os.fsync, self._fd)
 
     def wait(self) -> None:
         """Wait for the fsync in flight, if any; raise the OSError it met."""
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            thread.join()
-        error, self._error = self._error, None
-        if error is not None:
-            raise error
+        future, self._future = self._future, None
+        if future is not None:
+            future.result()
+
+    def close(self) -> None:
+        """``wait``, then end the worker (also when the fsync failed)."""
+        try:
+            self.wait()
+        finally:
+            pool, self._pool = self._pool, None
+            if pool is not None:
+                pool.shutdown(wait=True)
 
 
 @dataclass(slots=True)
@@ -288,7 +290,7 @@ class Rosbag2Writer:
         self._closed = True
         if self._failed:   # leave the data section as it is: `simdat recover` reads it
             try:
-                self._fsync.wait()
+                self._fsync.close()
             except OSError:
                 pass
             try:
@@ -297,7 +299,7 @@ class Rosbag2Writer:
                 pass
             return
         try:
-            self._fsync.wait()
+            self._fsync.close()
             self._writer.finish()
             self._stream.close()
         except OSError as err:
