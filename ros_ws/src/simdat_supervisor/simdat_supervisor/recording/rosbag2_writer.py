@@ -16,19 +16,16 @@ tick whose /clock message (the last of a tick) is in a completed chunk: at most 
 ``CHUNK_TICKS`` ticks plus the partial one are lost (1 s simulated at the 20 ms default),
 whatever the message sizes. Chunks end at tick counts, never at wall-clock times, so the
 bytes stay a function of the scenario and seed; ``bench/recording.py`` measures the cost.
-The fsync makes a finished chunk survive a power loss too, not only a killed process. It runs
-on a worker thread of its own while the next ticks compute (``os.fsync`` releases the GIL; it is
-I/O wait, ~1-5 ms a chunk here, which the tick loop used to sit out): each chunk's fsync is
-waited for before the next one starts and before the file is closed, so after a power loss
-at most the last two chunks' ticks can be missing, and an fsync error still fails the
-recording (at the next chunk end or at close) like a failed write.
+The fsync makes a finished chunk survive a power loss too, not only a killed process. It
+stays on the tick loop's thread: run on a worker thread while the next ticks computed, it
+made the in-process tick cost more CPU than the wait it saved (the main thread's CPU per tick
++0.03-0.1 ms on this 2-core VM, measured with the sensor's step: issue 14, session 6).
 """
 
 from __future__ import annotations
 
 import functools
 import os
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO, Sequence
@@ -108,42 +105,6 @@ def _qos_yaml(qos: TopicQos) -> str:
     return dump_yaml([qos.as_rosbag2()])
 
 
-class _BackgroundFsync:
-    """``os.fsync`` of one file on a worker thread of its own, at most one at a time.
-
-    ``start`` waits for the previous fsync, re-raises its error, then queues the next; ``wait``
-    waits for the one in flight and re-raises its error (OSError); ``close`` also ends the
-    worker. One worker per file, made on the first fsync: a thread start costs ~0.1-0.2 ms.
-    """
-
-    def __init__(self, fd: int) -> None:
-        self._fd = fd
-        self._pool: ThreadPoolExecutor | None = None
-        self._future: Future[None] | None = None
-
-    def start(self) -> None:
-        """Begin an fsync of the file (after the previous one has finished)."""
-        self.wait()
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='simdat-fsync')
-        self._future = self._pool.submit(os.fsync, self._fd)
-
-    def wait(self) -> None:
-        """Wait for the fsync in flight, if any; raise the OSError it met."""
-        future, self._future = self._future, None
-        if future is not None:
-            future.result()
-
-    def close(self) -> None:
-        """``wait``, then end the worker (also when the fsync failed)."""
-        try:
-            self.wait()
-        finally:
-            pool, self._pool = self._pool, None
-            if pool is not None:
-                pool.shutdown(wait=True)
-
-
 @dataclass(slots=True)
 class _Topic:
     name: str
@@ -189,7 +150,6 @@ class Rosbag2Writer:
         self._closed = False
         self._failed = False
         self._ticks_in_chunk = 0
-        self._fsync = _BackgroundFsync(self._stream.fileno())
 
     @property
     def mcap_path(self) -> Path:
@@ -279,7 +239,7 @@ class Rosbag2Writer:
                 return
             self._ticks_in_chunk = 0
             self._writer.flush()   # mcap 1.6: writes the chunk in progress, flushes the stream
-            self._fsync.start()
+            os.fsync(self._stream.fileno())
         except OSError as err:
             raise self._error(err) from err
 
@@ -290,16 +250,11 @@ class Rosbag2Writer:
         self._closed = True
         if self._failed:   # leave the data section as it is: `simdat recover` reads it
             try:
-                self._fsync.close()
-            except OSError:
-                pass
-            try:
                 self._stream.close()
             except OSError:
                 pass
             return
         try:
-            self._fsync.close()
             self._writer.finish()
             self._stream.close()
         except OSError as err:
