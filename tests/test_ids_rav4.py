@@ -103,6 +103,94 @@ def test_rav4_rpm_masquerade_caught(drive: FrameBatch, profile: Profile, ramp_s:
     assert tpr >= 0.95 and latency <= 0.1
 
 
+OVERRUN_SLIP = 0.08  # engine 8 % below the turbine: an open converter driven by the wheels
+# Trained on 45-60 s (the coast at 50-54 s), scored on 0-45 s (the slow-down from ~27 s).
+OVERRUN_TRAIN_NS = 45_000_000_000
+GAS_PEDAL, BRAKE_MODULE = 705, 548
+
+
+def _overrun(drive: FrameBatch) -> tuple[FrameBatch, np.ndarray]:
+    """The drive as a car whose TCM opens lock-up off the accelerator and on the brake
+    ([TOY-ECT] in rav4_profile.yaml), which the simulator's preset does not do: every
+    ENGINE_RPM frame above the profile's lock-up speed whose latest GAS_PEDAL says released
+    (or BRAKE_MODULE pressed) re-encoded OVERRUN_SLIP below its value; those frames."""
+    db = cantools.database.load_file(str(VEHICLE / 'dbc/toyota_new_mc_pt.dbc'), strict=False)
+    rpm_msg = db.get_message_by_frame_id(ENGINE_RPM)
+    data = drive.data.copy()
+    released = braking = False
+    speed_kmh = 0.0
+    hit = np.zeros(len(drive), bool)
+    for i, fid in enumerate(drive.arbitration_id.tolist()):
+        if fid == GAS_PEDAL:
+            released = db.decode_message(fid, bytes(data[i]))['GAS_RELEASED'] == 1
+        elif fid == BRAKE_MODULE:
+            braking = db.decode_message(fid, bytes(data[i]))['BRAKE_PRESSED'] == 1
+        elif fid == SPEED:
+            speed_kmh = float(db.decode_message(fid, bytes(data[i]))['SPEED'])
+        elif fid == ENGINE_RPM and (released or braking) and speed_kmh >= 56.2:
+            values = rpm_msg.decode(bytes(data[i]), decode_choices=False)
+            values['RPM'] *= 1.0 - OVERRUN_SLIP
+            data[i] = np.frombuffer(rpm_msg.encode(values, strict=False), np.uint8)
+            hit[i] = True
+    return FrameBatch(drive.time_ns, drive.arbitration_id, drive.dlc, data,
+                      drive.is_extended), hit
+
+
+def test_rav4_lockup_release_is_used_only_where_training_shows_it(
+        drive: FrameBatch, profile: Profile) -> None:
+    from dataclasses import replace
+
+    from simdat_ids.detection.detector import StreamingDetector
+    train = drive.time_ns >= OVERRUN_TRAIN_NS
+    plain = calibrate(drive.take(np.nonzero(train)[0]), profile, 'plain').kinematic
+    slipping, hit = _overrun(drive)
+    assert hit[train].sum() > 100 and hit[~train].sum() > 10
+    model = calibrate(slipping.take(np.nonzero(train)[0]), profile, 'overrun')
+    assert eng_profile_release(profile) and model.kinematic.lockup_release
+    assert not plain.lockup_release  # the simulator's converter stays locked: not used
+    # Without the release signals the overrun slip goes into the one engine tolerance, which
+    # then holds everywhere (an attacker's room too); with them the tolerance stays the
+    # locked one.
+    eng = profile.engine
+    assert eng is not None and eng.converter is not None
+    bare = replace(profile, engine=replace(eng, converter=replace(eng.converter, release=())))
+    widened = calibrate(slipping.take(np.nonzero(train)[0]), bare, 'no release').kinematic
+    tol, tol_bare = model.kinematic.engine_tol_radps, widened.engine_tol_radps
+    assert tol is not None and tol_bare is not None and plain.engine_tol_radps is not None
+    print(f'RAV4 overrun slip {OVERRUN_SLIP:.0%} on {int(hit[train].sum())} + '
+          f'{int(hit[~train].sum())} ENGINE_RPM frames (training + scored): engine '
+          f'tolerance {tol * 60 / (2 * np.pi):.1f} rpm with the release signals, '
+          f'{tol_bare * 60 / (2 * np.pi):.1f} rpm without, '
+          f'{plain.engine_tol_radps * 60 / (2 * np.pi):.1f} rpm on the plain drive')
+    assert tol == pytest.approx(plain.engine_tol_radps, rel=0.05)
+    assert tol_bare > 2 * tol
+    detector = Detector(profile, model)
+    offline = detector.detect(slipping)
+    scored = ~train
+    # No coupling alert on the slipping frames (the constructed slip steps in at once, so the
+    # rate limit fires where it starts: not a converter's behaviour, not checked here).
+    coupling = [a for a in offline if hit[a.frame_index] and a.rule == RULE_KINEMATIC
+                and 'wheel speed' in a.detail]
+    assert hit[scored].sum() > 10 and coupling == []
+    # Both streaming paths (per frame: detection/frame_stream.py; vectorised) in 20 ms feeds.
+    t = slipping.time_ns - slipping.time_ns[0]
+    edges = np.searchsorted(t, np.arange(0, int(t[-1]) + 20_000_000, 20_000_000))
+    for per_frame in (True, False):
+        stream = StreamingDetector(detector, per_frame=per_frame)
+        assert (stream._frames is not None) == per_frame
+        streamed = []
+        for a, b in zip(edges[:-1], [*edges[1:-1], len(slipping)], strict=True):
+            streamed += stream.feed_batch(slipping.take(slice(int(a), int(b))))
+        streamed += stream.flush()
+        assert sorted(streamed, key=lambda x: (x.frame_index, x.rule, x.detail)) == offline
+
+
+def eng_profile_release(profile: Profile) -> bool:
+    """The shipped profile names the release signals."""
+    eng = profile.engine
+    return eng is not None and eng.converter is not None and bool(eng.converter.release)
+
+
 def test_rav4_checksum_mismatch_caught(drive: FrameBatch, profile: Profile) -> None:
     rows = np.nonzero(drive.arbitration_id == SPEED)[0]
     assert rows.shape[0] > 0

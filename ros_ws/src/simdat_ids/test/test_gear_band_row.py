@@ -1,7 +1,7 @@
 """gear_tracker.band_row (the streaming path's bands of one event, plain floats) gives the
 floats of the vectorised ``bands`` exactly, and ``fit_bits`` the gears whose band holds the
-engine speed as ``track`` computes them: manual and automatic (converter slip), sample skew
-on and off, lines below idle and above redline."""
+engine speed as ``track`` computes them: manual and automatic (converter slip, lock-up
+possibly released), sample skew on and off, lines below idle and above redline."""
 
 from __future__ import annotations
 
@@ -28,18 +28,24 @@ def _coupling(skew_s: float, rel: float, converter: bool) -> EngineCoupling:
 @given(speed=_speed, accel=_accel, engine=st.floats(0.0, 900.0, allow_nan=False),
        tol=st.floats(0.0, 60.0, allow_nan=False),
        skew_s=st.sampled_from([0.0, 0.01, 0.04]), rel=st.sampled_from([0.0, 0.02]),
-       converter=st.booleans())
+       converter=st.booleans(), released=st.booleans())
 def test_band_row_equals_bands(speed: float, accel: float, engine: float, tol: float,
-                               skew_s: float, rel: float, converter: bool) -> None:
+                               skew_s: float, rel: float, converter: bool,
+                               released: bool) -> None:
     eng = _coupling(skew_s, rel, converter)
     omega_wheel = speed / eng.tyre_radius_m
     lo, hi, feasible = bands(eng, np.array([omega_wheel]), np.array([speed]), tol,
-                             np.array([accel]))
-    row_lo, row_hi, row_feasible = band_row(eng, omega_wheel, speed, tol, accel)
+                             np.array([accel]), np.array([released]))
+    row_lo, row_hi, row_feasible = band_row(eng, omega_wheel, speed, tol, accel,
+                                            released=released)
     assert row_lo == lo[0].tolist() and row_hi == hi[0].tolist()
     assert row_feasible == sum(1 << g for g, ok in enumerate(feasible[0].tolist()) if ok)
-    assert band_row(eng, omega_wheel, speed, tol, accel, eng.overall_ratios) == (
+    assert band_row(eng, omega_wheel, speed, tol, accel, eng.overall_ratios, released) == (
         row_lo, row_hi, row_feasible)
+    if converter and released:  # open lock-up: from idle up to the slip band, any speed
+        plain = bands(eng, np.array([omega_wheel]), np.array([speed]), tol, np.array([accel]))
+        assert (lo[0] <= plain[0][0]).all() and (hi[0] >= plain[1][0]).all()
+        assert (lo[0] <= eng.idle_speed_radps - tol).all()
     inside = (engine >= lo[0]) & (engine <= hi[0]) & feasible[0]
     expected = sum(1 << g for g, ok in enumerate(inside.tolist()) if ok)
     assert fit_bits(engine, row_lo, row_hi, row_feasible) == expected

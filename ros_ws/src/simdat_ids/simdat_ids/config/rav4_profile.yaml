@@ -19,6 +19,11 @@
 #          "usually designed to operate in high gear at speeds over 35 mph (56 km/h)".
 # [OP]     openpilot's Toyota CarState message rates: ENGINE_RPM 42 Hz, WHEEL_SPEEDS 80 Hz,
 #          GEAR_PACKET 1 Hz.
+# [TOY-ECT] Toyota ECT training text "Control of Lock-up" / "Control of Flex Lock-up" (Engine
+#          & ECT ECU), reproduced at youronlinemechanic.com/control-of-lock-up/ and
+#          toyotaguru.us/engine-control-systems/control-of-lockup.html: lock-up cancelled on
+#          the stop light switch, the throttle's IDL contacts closing, low coolant temperature,
+#          and during up- and downshifts.
 # [est]    an engineering estimate where no figure is published, stated as such.
 #
 # What is fitted, and on what: only the IDS model (tolerances, periods, byte ranges) by
@@ -36,6 +41,8 @@ signals:
   - GEAR_PACKET.GEAR                    # [DBC] selector: 0 D, 1 S, 8 N, 16 R, 32 P (no gear number)
   - GAS_PEDAL.GAS_PEDAL                 # [DBC] accelerator pedal, 0.5 %/bit
   - GAS_PEDAL.ETQREAL                   # [DBC] engine torque (openpilot: "real" torque), 1/32 Nm/bit
+  - GAS_PEDAL.GAS_RELEASED              # [DBC] 1: accelerator released
+  - BRAKE_MODULE.BRAKE_PRESSED          # [DBC] 1: brake pedal pressed
 periodicity: {min_frames: 20, aperiodic_jitter_fraction: 0.5}
 range: {margin_fraction: 0.1}
 burst: {window_s: 0.1, count_margin: 2}
@@ -71,6 +78,15 @@ kinematic:
       lockup_min_speed_mps: 15.6        # [TM] lock-up above 56 km/h; below it the converter may slip
       min_speed_ratio: 0.7              # [est] three-element converter under load in motion
       stall_speed_rpm: 2930.0           # [TMC-SD] upper end of 2330..2930 rpm
+      # [TOY-ECT] Toyota's ECT ECU cancels lock-up when the stop light switch comes on and
+      # when the throttle's idle contacts close, and re-applies it after a shift; so at any
+      # speed, braking or off the accelerator, the converter may slip (the engine below the
+      # line on overrun). The hold covers lock-up closing again as a controlled slip
+      # (~1 s, [est] as in the simulator's preset) plus a GAS_PEDAL period [OP].
+      release:
+        - {signal: GAS_PEDAL.GAS_RELEASED, values: [1]}
+        - {signal: BRAKE_MODULE.BRAKE_PRESSED, values: [1]}
+      release_hold_s: 1.5               # [est]
     neutral:
       signal: GEAR_PACKET.GEAR
       decoupled_values: [8, 16, 32]     # [DBC] N, R (reverse ratio not modelled), P

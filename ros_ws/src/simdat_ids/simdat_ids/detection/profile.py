@@ -60,11 +60,15 @@ class DecoupledState:
 
 @dataclass(frozen=True)
 class Converter:
-    """Torque-converter slip band (automatic), below lock-up."""
+    """Torque-converter slip band (automatic): below lock-up speed, and within
+    ``release_hold_s`` [s] of a frame of a ``release`` signal holding one of its values
+    (signal, values), where the TCM may have opened lock-up (braking, closed throttle)."""
 
     lockup_min_speed_mps: float
     min_speed_ratio: float  # lowest turbine / engine speed ratio while slipping in motion
     stall_speed_radps: float
+    release: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    release_hold_s: float = 1.5
 
 
 @dataclass(frozen=True)
@@ -348,6 +352,13 @@ def _decoupled(doc: ps.DecoupledState | None, signals: dict[str, SignalSpec], wh
     return DecoupledState(doc.signal, tuple(doc.decoupled_values), doc.max_age_s)
 
 
+def _release(items: tuple[ps.LockupRelease, ...], signals: dict[str, SignalSpec], where: str
+             ) -> tuple[tuple[str, tuple[float, ...]], ...]:
+    for k, item in enumerate(items):
+        _require_signal(item.signal, signals, f'{where}[{k}].signal')
+    return tuple((item.signal, tuple(item.values)) for item in items)
+
+
 def _engine(doc: ps.Engine, signals: dict[str, SignalSpec], where: str) -> EngineCoupling:
     assert doc.engine_speed is not None  # the schema requires it when enabled
     _require_signal(doc.engine_speed, signals, f'{where}.engine_speed')
@@ -396,7 +407,9 @@ def _engine(doc: ps.Engine, signals: dict[str, SignalSpec], where: str) -> Engin
         clutch=_decoupled(doc.clutch, signals, f'{where}.clutch'),
         neutral=_decoupled(doc.neutral, signals, f'{where}.neutral'),
         converter=None if conv is None else Converter(
-            conv.lockup_min_speed_mps, conv.min_speed_ratio, conv.stall_speed_rpm * RPM),
+            conv.lockup_min_speed_mps, conv.min_speed_ratio, conv.stall_speed_rpm * RPM,
+            _release(conv.release, signals, f'{where}.converter.release'),
+            conv.release_hold_s),
         shift_cause=cause,
     )
 

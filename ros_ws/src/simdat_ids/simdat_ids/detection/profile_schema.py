@@ -90,8 +90,15 @@ class DecoupledState(ConfigModel):
     """How long a value of this signal stays valid [s] (state messages are often slow)."""
 
 
+class LockupRelease(ConfigModel):
+    """A signal whose listed values mean the TCM may have released the lock-up clutch."""
+
+    signal: str = Field(min_length=1)
+    values: Items[float] = Field(min_length=1)
+
+
 class Converter(ConfigModel):
-    """Torque converter of an automatic: a slip band below lock-up."""
+    """Torque converter of an automatic: a slip band below lock-up, and where it is released."""
 
     lockup_min_speed_mps: float = Field(ge=0.0)
     """Below this vehicle speed the converter may be unlocked (slipping) [m/s]."""
@@ -99,6 +106,12 @@ class Converter(ConfigModel):
     """Lowest turbine/engine speed ratio while slipping in motion (coupling range)."""
     stall_speed_rpm: float = Field(gt=0.0)
     """Highest engine speed with the turbine held (full throttle stall) [rpm]."""
+    release: Items[LockupRelease] = ()
+    """Signal states in which lock-up may be released at any speed (braking, closed
+    throttle): the converter may then slip both ways, the engine anywhere from idle up to the
+    slip band."""
+    release_hold_s: float = Field(1.5, ge=0.0)
+    """How long after such a state lock-up may still be open or closing [s]."""
 
 
 class AutoMode(ConfigModel):

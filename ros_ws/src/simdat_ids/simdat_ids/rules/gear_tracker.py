@@ -13,7 +13,10 @@ gear at 60 km/h, so a spoof that jumps there from fifth "fits". Here the gear is
 - **Bands.** Gear g's band is its line omega_wheel x i_g x i_final +- eps, within idle ..
   redline (a line above redline is infeasible). Below idle the engine idles on a slipping
   clutch or converter. An automatic below its lock-up speed has a converter slip band up to
-  max(line / min_speed_ratio, stall speed).
+  max(line / min_speed_ratio, stall speed); so does one whose lock-up may be released
+  (within ``release_hold_s`` of a braking or closed-throttle frame: Toyota's TCM opens it
+  then), and its engine may then also run below the line, down to idle (the wheels drive it
+  through the open converter).
 - **Shifts take time.** Between the lines of G and N(G) the engine may be for at most
   ``shift_time_s`` (the inertia phase of a shift); longer is a violation. With a target-gear
   signal, only while a shift is announced (target != actual) or for ``settle_s`` after the
@@ -83,6 +86,7 @@ class EngineEvents:
     reported: np.ndarray  # gear index of the reported gear, -1 = none / invalid
     target: np.ndarray  # gear index of the target gear, -1 = none / invalid
     cause: CauseInputs | None = None  # pedal and selector, with a shift_cause profile
+    released: np.ndarray | None = None  # bool: lock-up may be released (converter.release)
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,16 +171,38 @@ def engine_events(feat: Features, profile: Profile, eng: EngineCoupling) -> Engi
     coupled = fresh & (speed >= eng.min_speed_mps) & ~decoupled
     return EngineEvents(rows, feat.time_ns[rows], side, omega_eng, speed / eng.tyre_radius_m,
                         speed, accel, coupled, gear_of(eng.gear), gear_of(target_signal),
-                        shift_cause.inputs(feat, profile, eng, rows))
+                        shift_cause.inputs(feat, profile, eng, rows),
+                        _released(feat, profile, eng, rows))
+
+
+def _released(feat: Features, profile: Profile, eng: EngineCoupling, events: np.ndarray
+              ) -> np.ndarray | None:
+    """Per event: a frame of a release signal holding a releasing value came within the
+    converter's ``release_hold_s`` before it (the event's own frame included)."""
+    conv = eng.converter
+    if conv is None or not conv.release:
+        return None
+    parts = []
+    for name, values in conv.release:
+        rows, v = decode(feat.batch, profile.signals[name])
+        parts.append(rows[np.isin(v, np.array(values))])
+    hits = np.unique(np.concatenate(parts))
+    if hits.shape[0] == 0:
+        return np.zeros(events.shape[0], bool)
+    j = np.searchsorted(hits, events, side='right') - 1
+    hold_ns = int(round(conv.release_hold_s * 1e9))
+    t = feat.time_ns
+    return (j >= 0) & (t[events] - t[hits[np.maximum(j, 0)]] <= hold_ns)
 
 
 def bands(eng: EngineCoupling, omega_wheel: np.ndarray, speed_mps: np.ndarray, tol: float,
-          wheel_accel_radps2: np.ndarray | None = None
+          wheel_accel_radps2: np.ndarray | None = None, released: np.ndarray | None = None
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(E, n) lower and upper engine-speed bounds per gear [rad/s] and feasibility.
 
     The band is widened by how far the gear's line moves in ``sample_skew_s`` at the
     current wheel acceleration (the engine and wheel samples compared are not simultaneous).
+    ``released`` (per event, optional): lock-up may be open (module doc).
     """
     ratios = np.array(eng.overall_ratios)
     line = omega_wheel[:, None] * ratios[None, :]
@@ -192,6 +218,9 @@ def bands(eng: EngineCoupling, omega_wheel: np.ndarray, speed_mps: np.ndarray, t
     conv = eng.converter
     if conv is not None:
         slipping = (speed_mps < conv.lockup_min_speed_mps)[:, None]
+        if released is not None:
+            lo = np.where(released[:, None], np.minimum(lo, idle - tol), lo)
+            slipping = slipping | released[:, None]
         slip_hi = np.maximum(line / conv.min_speed_ratio, conv.stall_speed_radps) + tol
         hi = np.where(slipping, np.maximum(hi, slip_hi), hi)
     feasible = line <= eng.max_speed_radps + tol
@@ -206,8 +235,8 @@ def _spread(mask: int, step: int, full: int) -> int:
 
 
 def band_row(eng: EngineCoupling, omega_wheel: float, speed_mps: float, tol: float,
-             wheel_accel_radps2: float, ratios: tuple[float, ...] | None = None
-             ) -> tuple[list[float], list[float], int]:
+             wheel_accel_radps2: float, ratios: tuple[float, ...] | None = None,
+             released: bool = False) -> tuple[list[float], list[float], int]:
     """One event's row of ``bands`` in plain floats (the same operations, so the same
     floats): lower and upper bounds per gear [rad/s] and feasibility as a gear bitmask.
     ``ratios``: ``eng.overall_ratios``, if the caller keeps them."""
@@ -218,7 +247,9 @@ def band_row(eng: EngineCoupling, omega_wheel: float, speed_mps: float, tol: flo
     idle_hi = idle + tol
     cap = eng.max_speed_radps + tol
     conv = eng.converter
-    slipping = conv is not None and speed_mps < conv.lockup_min_speed_mps
+    released = released and conv is not None
+    slipping = conv is not None and (speed_mps < conv.lockup_min_speed_mps or released)
+    idle_lo = idle - tol
     lo: list[float] = []
     hi: list[float] = []
     feasible = 0
@@ -226,7 +257,8 @@ def band_row(eng: EngineCoupling, omega_wheel: float, speed_mps: float, tol: flo
     for ratio in (eng.overall_ratios if ratios is None else ratios):
         line = omega_wheel * ratio
         slack = wheel_accel_radps2 * ratio * skew if skew > 0.0 else 0.0
-        lo.append(line * down - tol - slack)
+        low = line * down - tol - slack
+        lo.append(min(low, idle_lo) if released else low)
         h = idle_hi if line < idle else line * up + tol + slack
         if slipping:
             assert conv is not None
@@ -396,7 +428,8 @@ def track(events: EngineEvents, eng: EngineCoupling, tol: float, state: TrackerS
     n = len(eng.gear_ratios)
     idx = np.arange(first, events.rows.shape[0])
     lo, hi, feasible = bands(eng, events.omega_wheel[idx], events.speed_mps[idx], tol,
-                             events.wheel_accel_radps2[idx])
+                             events.wheel_accel_radps2[idx],
+                             None if events.released is None else events.released[idx])
     w = events.omega_eng[idx]
     inside = (w[:, None] >= lo) & (w[:, None] <= hi) & feasible
     weights = (1 << np.arange(n)).astype(np.int64)
@@ -451,8 +484,10 @@ def rate_violations(feat: Features, profile: Profile, eng: EngineCoupling
     return rows[hit], rate[hit]
 
 
-def steady_residuals(events: EngineEvents, eng: EngineCoupling) -> np.ndarray:
-    """Training residuals of the coupling away from shifts [rad/s].
+def steady_residuals(events: EngineEvents, eng: EngineCoupling,
+                     select: np.ndarray | None = None) -> np.ndarray:
+    """Training residuals of the coupling away from shifts [rad/s] (of the events where
+    ``select`` is true, if given).
 
     With a gear signal: distance to the reported gear's line, on coupled frames with no
     change of the reported (or target) gear within ``shift_time_s``. Without: distance to
@@ -462,7 +497,7 @@ def steady_residuals(events: EngineEvents, eng: EngineCoupling) -> np.ndarray:
     if events.rows.shape[0] == 0:
         return np.zeros(0)
     lo, hi, feasible = bands(eng, events.omega_wheel, events.speed_mps, 0.0,
-                             events.wheel_accel_radps2)
+                             events.wheel_accel_radps2, events.released)
     w = events.omega_eng[:, None]
     dist = np.where(feasible, np.maximum(np.maximum(lo - w, w - hi), 0.0), np.inf)
     t = events.time_ns
@@ -481,4 +516,15 @@ def steady_residuals(events: EngineEvents, eng: EngineCoupling) -> np.ndarray:
     after = np.minimum(np.searchsorted(t, t + shift_ns, side='right') - 1, t.shape[0] - 1)
     change = np.concatenate([[0], np.cumsum(key[1:] != key[:-1])])
     stable = change[before] == change[after]
+    if select is not None:
+        ok = ok & select
     return res[ok & stable]
+
+
+def release_above_lockup(events: EngineEvents, eng: EngineCoupling) -> np.ndarray:
+    """Per event: lock-up may be released (converter.release) at a speed where the profile
+    otherwise expects it locked; all False without release signals."""
+    conv = eng.converter
+    if conv is None or events.released is None:
+        return np.zeros(events.rows.shape[0], bool)
+    return events.released & (events.speed_mps >= conv.lockup_min_speed_mps)

@@ -61,7 +61,8 @@ class KinematicStream:
         self._filter = (GearFilter(self._eng, self._tol, TrackerState(), self._cause_model)
                         if self._eng is not None else None)
         self._ev: list[EventRow] = []
-        self._band_key: tuple[float, float] | None = None  # (speed, accel) of the last bands
+        # (speed, accel, lock-up may be released) of the last bands
+        self._band_key: tuple[float, float, bool] | None = None
         self._band: tuple[list[float], list[float], int] = ([], [], 0)
         self._last_ns: list[int] | None = None  # the previous event's demand sample times
         self._rate_alerts: list[AlertRow] = []
@@ -81,6 +82,13 @@ class KinematicStream:
             self._n_wheels = len(eng.wheel_speeds)
             self._ratios = eng.overall_ratios
             self._any_decoupled = eng.clutch is not None or eng.neutral is not None
+            # converter.release: the signals and values, their hold [ns], the last frame
+            # holding one (gear_tracker._released, frame by frame).
+            conv = eng.converter
+            self._release = (conv.release if conv is not None and model.lockup_release
+                             else ())
+            self._release_hold_ns = 0 if conv is None else int(round(conv.release_hold_s * 1e9))
+            self._released_ns: int | None = None
             self._w_hist: deque[tuple[int, float]] = deque()  # wheel-0 frames (t, SI value)
             self._w_accel: tuple[int, float] | None = None  # (t, |d v / dt|) at the last one
             self._rate_on = math.isfinite(eng.max_accel_radps2)
@@ -119,6 +127,9 @@ class KinematicStream:
         t = f.t
         if self._accel_on and self._wheel0 in phys:
             self._wheel_accel(t, phys[self._wheel0] * self._wheel0_si)
+        for name, values in self._release:  # before any event of this frame is judged
+            if name in phys and phys[name] in values:
+                self._released_ns = t
         engine = not self._engine_side.isdisjoint(phys)
         if not engine and self._wheel_side.isdisjoint(phys):
             return
@@ -149,10 +160,13 @@ class KinematicStream:
                                              or self._decoupled(eng.neutral, t, age))
         coupled = fresh and speed >= eng.min_speed_mps and not decoupled
         omega_wheel = speed / eng.tyre_radius_m
-        if (speed, accel) != self._band_key:  # events between wheel frames share their bands
-            self._band_key = (speed, accel)
+        released = (self._released_ns is not None
+                    and t - self._released_ns <= self._release_hold_ns)
+        key = (speed, accel, released)
+        if key != self._band_key:  # events between wheel frames share their bands
+            self._band_key = key
             self._band = gear_tracker.band_row(eng, omega_wheel, speed, self._tol, accel,
-                                               self._ratios)
+                                               self._ratios, released)
         lo, hi, feasible = self._band
         push_ns = push_v = None
         active = False
