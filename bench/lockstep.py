@@ -25,6 +25,8 @@ the clients compute, wait for the rest of the acks, commit. ``--json`` prints on
 (``measure_configurations``'s dict, or {'trees': [...]} with --tree). Prints figures only;
 the recordings of every row of one tree must be byte-identical (checked and printed).
 ``measure(config, domain_id=N)`` is one lockstep run's figures (bench/scaling.py uses it).
+``start-up + end of run`` (in-process rows) is execute_run's wall time outside the tick
+loop per tick: the ms/tick minus the phases (recorder and tables set up and closed, manifest).
 ``exit after summary`` is the wall time from the supervisor's last log line after its summary
 (``committed N ticks``) to its process exit, as the runner sees it (0.2 s polling).
 """
@@ -177,10 +179,13 @@ def _inprocess(config: RunConfig) -> dict[str, Any]:
         if close is not None:
             close()
     ticks = max(1, outcome.ticks_committed)
+    per_tick = phases.per_tick_ms() if phases is not None else None
     return {'run_dir': str(outcome.run_dir), 'ticks': outcome.ticks_committed,
             'simulated_s': outcome.simulated_s, 'wall_s': wall_s,
-            'phases_ms': phases.per_tick_ms() if phases is not None else None,
-            'cpu_ms_per_tick': {'total': 1000.0 * cpu_s / ticks}}
+            'phases_ms': per_tick, 'cpu_ms_per_tick': {'total': 1000.0 * cpu_s / ticks},
+            # execute_run's start-up and end of run (recorder, tables, manifest), per tick
+            'outside_loop_ms_per_tick': (1000.0 * wall_s / ticks - sum(per_tick.values())
+                                         if per_tick else None)}
 
 
 def _stress() -> subprocess.Popen[bytes] | None:
@@ -269,6 +274,7 @@ def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, 
                     Path(run['run_dir']) / 'rosbag2' / 'recording_0.mcap'),
                 'phases_ms': run.get('phases_ms'), 'cpu_ms_per_tick': run.get('cpu_ms_per_tick'),
                 'exit_after_summary_s': run.get('exit_after_summary_s'),
+                'outside_loop_ms_per_tick': run.get('outside_loop_ms_per_tick'),
                 'stalled': False, 'skipped': False})
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -317,6 +323,9 @@ def _print(tree: str, result: dict[str, Any]) -> None:
         if cpu and len(cpu) > 2:
             print('  ' + ' ' * 30 + ' cpu ms/tick per process: ' + ', '.join(
                 f'{name} {ms:.2f}' for name, ms in cpu.items() if name != 'total'))
+        if row.get('outside_loop_ms_per_tick') is not None:
+            print('  ' + ' ' * 30 + ' start-up + end of run (execute_run outside the tick '
+                  f'loop): {row["outside_loop_ms_per_tick"]:.3f} ms/tick')
         if row.get('exit_after_summary_s') is not None:
             print('  ' + ' ' * 30 + ' supervisor exit after its summary: '
                   f'{row["exit_after_summary_s"]:.2f} s')
