@@ -43,6 +43,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +74,7 @@ SUPERVISOR_PARAMS = {'awake': {'cpu_wake_latency_us': 0}}
 OLD_TREE_CONFIGURATIONS = ('inprocess', 'lockstep', 'stress', 'events')
 """What a tree older than the lean executor knows; other configurations are not asked of it."""
 _CLK_TCK = os.sysconf('SC_CLK_TCK')
+TAIL_LINES = 15  # of the graph's log, printed when a run fails
 
 
 def _cpu_s(pid: int) -> float:
@@ -92,6 +94,7 @@ class _CpuSampler:
         self.first: tuple[int, dict[str, float]] | None = None
         self.last: tuple[int, dict[str, float]] | None = None
         self.committed_at: float | None = None   # the log line right after the summary
+        self.tail: deque[str] = deque(maxlen=TAIL_LINES)  # the graph's last log lines
 
     def _sample(self) -> dict[str, float]:
         graph = self.graph
@@ -102,6 +105,7 @@ class _CpuSampler:
         """The graph's log callback: samples at the supervisor's progress lines."""
         if os.environ.get('SIMDAT_BENCH_LOG'):
             print(line, file=sys.stderr, flush=True)
+        self.tail.append(line)
         if line.startswith('[supervisor] ') and ': committed ' in line:
             self.committed_at = time.monotonic()
         if not line.startswith('[supervisor] lockstep: ') or self.graph is None:
@@ -151,7 +155,9 @@ def lockstep(config: RunConfig, domain_id: int, env: dict[str, str],
     if result.returncode == 3:
         return None
     if result.returncode != 0 or result.summary is None:
-        raise SystemExit(f'error: lockstep run failed with code {result.returncode}')
+        last = '\n'.join(f'  {line}' for line in sampler.tail)
+        raise SystemExit(f'error: lockstep run failed with code {result.returncode}; the '
+                         f"graph's last {len(sampler.tail)} log lines:\n{last}")
     exit_s = exited_at - sampler.committed_at if sampler.committed_at is not None else None
     return {**result.summary, 'cpu_ms_per_tick': sampler.per_tick_ms(),
             'exit_after_summary_s': exit_s}
