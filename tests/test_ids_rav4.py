@@ -104,8 +104,7 @@ def test_rav4_rpm_masquerade_caught(drive: FrameBatch, profile: Profile, ramp_s:
 
 
 OVERRUN_SLIP = 0.08  # engine 8 % below the turbine: an open converter driven by the wheels
-# Trained on 45-60 s (the coast at 50-54 s), scored on 0-45 s (the slow-down from ~27 s).
-OVERRUN_TRAIN_NS = 45_000_000_000
+OVERRUN_TRAIN_NS = 45_000_000_000  # 45-60 s holds the drive's longest overrun (50-54 s)
 GAS_PEDAL, BRAKE_MODULE = 705, 548
 
 
@@ -136,43 +135,41 @@ def _overrun(drive: FrameBatch) -> tuple[FrameBatch, np.ndarray]:
                       drive.is_extended), hit
 
 
-def test_rav4_lockup_release_is_used_only_where_training_shows_it(
-        drive: FrameBatch, profile: Profile) -> None:
+def test_rav4_lockup_release_keeps_the_overrun_quiet(drive: FrameBatch, profile: Profile
+                                                     ) -> None:
+    """On a car whose lock-up opens off the pedal (the drive rebuilt with OVERRUN_SLIP), the
+    profile's converter.release keeps the coupling quiet, where the same profile without it
+    alerts; trained on such a car, the engine tolerance stays the locked one instead of
+    taking the slip in. Both streaming paths give the offline alerts."""
     from dataclasses import replace
 
     from simdat_ids.detection.detector import StreamingDetector
-    train = drive.time_ns >= OVERRUN_TRAIN_NS
-    plain = calibrate(drive.take(np.nonzero(train)[0]), profile, 'plain').kinematic
-    slipping, hit = _overrun(drive)
-    assert hit[train].sum() > 100 and hit[~train].sum() > 10
-    model = calibrate(slipping.take(np.nonzero(train)[0]), profile, 'overrun')
-    assert eng_profile_release(profile) and model.kinematic.lockup_release
-    assert not plain.lockup_release  # the simulator's converter stays locked: not used
-    # Without the release signals the overrun slip goes into the one engine tolerance, which
-    # then holds everywhere (an attacker's room too); with them the tolerance stays the
-    # locked one.
     eng = profile.engine
-    assert eng is not None and eng.converter is not None
+    assert eng is not None and eng.converter is not None and eng.converter.release
     bare = replace(profile, engine=replace(eng, converter=replace(eng.converter, release=())))
-    widened = calibrate(slipping.take(np.nonzero(train)[0]), bare, 'no release').kinematic
-    tol, tol_bare = model.kinematic.engine_tol_radps, widened.engine_tol_radps
-    assert tol is not None and tol_bare is not None and plain.engine_tol_radps is not None
-    print(f'RAV4 overrun slip {OVERRUN_SLIP:.0%} on {int(hit[train].sum())} + '
-          f'{int(hit[~train].sum())} ENGINE_RPM frames (training + scored): engine '
-          f'tolerance {tol * 60 / (2 * np.pi):.1f} rpm with the release signals, '
-          f'{tol_bare * 60 / (2 * np.pi):.1f} rpm without, '
-          f'{plain.engine_tol_radps * 60 / (2 * np.pi):.1f} rpm on the plain drive')
-    assert tol == pytest.approx(plain.engine_tol_radps, rel=0.05)
-    assert tol_bare > 2 * tol
-    detector = Detector(profile, model)
-    offline = detector.detect(slipping)
+    slipping, hit = _overrun(drive)
+    train = drive.time_ns < TRAIN_UNTIL_NS
     scored = ~train
-    # No coupling alert on the slipping frames (the constructed slip steps in at once, so the
-    # rate limit fires where it starts: not a converter's behaviour, not checked here).
-    coupling = [a for a in offline if hit[a.frame_index] and a.rule == RULE_KINEMATIC
-                and 'wheel speed' in a.detail]
-    assert hit[scored].sum() > 10 and coupling == []
-    # Both streaming paths (per frame: detection/frame_stream.py; vectorised) in 20 ms feeds.
+    assert hit[scored].sum() > 100
+    counts = []
+    for p in (profile, bare):
+        model = calibrate(drive.take(np.nonzero(train)[0]), p, 'rav4_scenario seed 3, 0-30 s')
+        counts.append(sum(1 for a in Detector(p, model).detect(slipping)
+                          if hit[a.frame_index] and a.rule == RULE_KINEMATIC
+                          and 'wheel speed' in a.detail))
+    # Trained where the slip happens (45-60 s): the tolerance with and without the release.
+    later = slipping.time_ns >= OVERRUN_TRAIN_NS
+    tol, tol_bare = (calibrate(slipping.take(np.nonzero(later)[0]), p, '45-60 s')
+                     .kinematic.engine_tol_radps for p in (profile, bare))
+    assert tol is not None and tol_bare is not None
+    print(f'RAV4 overrun slip {OVERRUN_SLIP:.0%} on {int(hit[scored].sum())} scored ENGINE_RPM '
+          f'frames: {counts[0]} coupling alerts with the release signals, {counts[1]} without;'
+          f' trained on 45-60 s, engine tolerance {tol * 60 / (2 * np.pi):.1f} rpm with them, '
+          f'{tol_bare * 60 / (2 * np.pi):.1f} rpm without')
+    assert counts[0] == 0 and counts[1] > 10
+    assert tol_bare > 2 * tol
+    detector = Detector(profile, calibrate(drive.take(np.nonzero(train)[0]), profile, '0-30'))
+    offline = detector.detect(slipping)
     t = slipping.time_ns - slipping.time_ns[0]
     edges = np.searchsorted(t, np.arange(0, int(t[-1]) + 20_000_000, 20_000_000))
     for per_frame in (True, False):
@@ -183,12 +180,6 @@ def test_rav4_lockup_release_is_used_only_where_training_shows_it(
             streamed += stream.feed_batch(slipping.take(slice(int(a), int(b))))
         streamed += stream.flush()
         assert sorted(streamed, key=lambda x: (x.frame_index, x.rule, x.detail)) == offline
-
-
-def eng_profile_release(profile: Profile) -> bool:
-    """The shipped profile names the release signals."""
-    eng = profile.engine
-    return eng is not None and eng.converter is not None and bool(eng.converter.release)
 
 
 def test_rav4_checksum_mismatch_caught(drive: FrameBatch, profile: Profile) -> None:

@@ -37,10 +37,9 @@ if TYPE_CHECKING:  # detector.py imports this module
 def supports(detector: Detector) -> bool:
     """Whether every rule ``detector`` runs has a per-frame path here (else the streaming
     detector keeps the vectorised one): a kinematic model part this module does not know
-    (a field beyond the tolerances, the shift cause and the lock-up release it reads, set)
-    has none."""
+    (a field beyond the tolerances and the shift cause it reads, set) has none."""
     kin = detector.model.kinematic
-    known = {'engine_tol_radps', 'group_tol', 'rate_tol', 'shift_cause', 'lockup_release'}
+    known = {'engine_tol_radps', 'group_tol', 'rate_tol', 'shift_cause'}
     return all(getattr(kin, f.name) in (None, {}, ()) for f in fields(kin)
                if f.name not in known)
 

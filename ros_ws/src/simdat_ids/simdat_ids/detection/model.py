@@ -58,8 +58,6 @@ class Model:
         }
         if self.kinematic.shift_cause is not None:  # only with a shift_cause profile
             kin['shift_cause'] = vars_of(self.kinematic.shift_cause)
-        if self.kinematic.lockup_release:  # only where training used converter.release
-            kin['lockup_release'] = True
         doc = {
             'format': FORMAT,
             'provenance': vars_of(self.provenance),
@@ -100,7 +98,6 @@ class Model:
                     None if kin.get('shift_cause') is None
                     else ShiftCauseModel(**{**kin['shift_cause'], 'noise': tuple(
                         kin['shift_cause']['noise'])}),
-                    bool(kin.get('lockup_release', False)),
                 ),
                 secoc=SecOcModel(tuple(int(k) for k in sec.get('keys', ())),
                                  tuple(bool(e) for e in sec.get('enforced', ()))),

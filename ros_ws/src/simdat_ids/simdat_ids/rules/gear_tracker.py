@@ -484,10 +484,8 @@ def rate_violations(feat: Features, profile: Profile, eng: EngineCoupling
     return rows[hit], rate[hit]
 
 
-def steady_residuals(events: EngineEvents, eng: EngineCoupling,
-                     select: np.ndarray | None = None) -> np.ndarray:
-    """Training residuals of the coupling away from shifts [rad/s] (of the events where
-    ``select`` is true, if given).
+def steady_residuals(events: EngineEvents, eng: EngineCoupling) -> np.ndarray:
+    """Training residuals of the coupling away from shifts [rad/s].
 
     With a gear signal: distance to the reported gear's line, on coupled frames with no
     change of the reported (or target) gear within ``shift_time_s``. Without: distance to
@@ -516,15 +514,5 @@ def steady_residuals(events: EngineEvents, eng: EngineCoupling,
     after = np.minimum(np.searchsorted(t, t + shift_ns, side='right') - 1, t.shape[0] - 1)
     change = np.concatenate([[0], np.cumsum(key[1:] != key[:-1])])
     stable = change[before] == change[after]
-    if select is not None:
-        ok = ok & select
     return res[ok & stable]
 
-
-def release_above_lockup(events: EngineEvents, eng: EngineCoupling) -> np.ndarray:
-    """Per event: lock-up may be released (converter.release) at a speed where the profile
-    otherwise expects it locked; all False without release signals."""
-    conv = eng.converter
-    if conv is None or events.released is None:
-        return np.zeros(events.rows.shape[0], bool)
-    return events.released & (events.speed_mps >= conv.lockup_min_speed_mps)

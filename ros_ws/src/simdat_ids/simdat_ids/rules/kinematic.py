@@ -15,7 +15,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from simdat_ids.detection.alerts import (
     AlertBuilder,
     AlertColumns,
 )
-from simdat_ids.detection.profile import EngineCoupling, Profile
+from simdat_ids.detection.profile import Profile
 from simdat_ids.rules import gear_tracker, shift_cause, wheel_consistency
 from simdat_ids.rules.features import Features, tolerance
 from simdat_ids.rules.gear_tracker import TrackerState
@@ -45,9 +45,6 @@ class KinematicModel:
     group_tol: dict[str, float]  # consistency group name -> spread tolerance [SI]
     rate_tol: dict[str, float]  # signal name -> |rate| tolerance [SI / s]
     shift_cause: ShiftCauseModel | None = None  # profiles with shift_cause, no gear signal
-    # converter.release in effect: training saw the engine leave the locked band where a
-    # release signal allowed it (else the profile's release signals are not used)
-    lockup_release: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +74,6 @@ def calibrate(feat: Features, profile: Profile) -> KinematicModel:
     q, s = profile.quantile, profile.tolerance_scale
     engine_tol = None
     cause = None
-    release = False
     eng = profile.engine
     if eng is not None:
         events = gear_tracker.engine_events(feat, profile, eng)
@@ -87,7 +83,6 @@ def calibrate(feat: Features, profile: Profile) -> KinematicModel:
             quant = (_lsb(profile, eng.engine_speed) + max(eng.overall_ratios)
                      * max(_lsb(profile, w) for w in eng.wheel_speeds) / eng.tyre_radius_m)
             floor = max(quant, eng.min_tolerance_radps)
-            events, release = _fit_release(events, eng, q, s, floor)
             steady = gear_tracker.steady_residuals(events, eng)
             engine_tol = tolerance(steady, q, s, floor)
             if events.cause is not None:
@@ -101,24 +96,7 @@ def calibrate(feat: Features, profile: Profile) -> KinematicModel:
         res = rate_residuals(feat, profile, limit.signal)
         if res.rows.shape[0]:
             rates[limit.signal] = tolerance(res.values, q, s, _lsb(profile, limit.signal))
-    return KinematicModel(engine_tol, groups, rates, cause, release)
-
-
-def _fit_release(events: gear_tracker.EngineEvents, eng: EngineCoupling, q: float, s: float,
-                 floor: float) -> tuple[gear_tracker.EngineEvents, bool]:
-    """Whether the profile's lock-up release signals are used, decided on the training
-    frames: only if, where they allow a release above lock-up speed, the engine left the
-    locked band by more than the tolerance the other frames give. Otherwise a release signal
-    would only widen the band an attacker may use (a powertrain masquerader can send the
-    pedal released), so the events are returned without it."""
-    released = gear_tracker.release_above_lockup(events, eng)
-    if not released.any():
-        return replace(events, released=None), False
-    locked = replace(events, released=None)
-    others = gear_tracker.steady_residuals(locked, eng, ~released)
-    slips = gear_tracker.steady_residuals(locked, eng, released)
-    used = bool(slips.shape[0]) and float(slips.max()) > tolerance(others, q, s, floor)
-    return (events if used else locked), used
+    return KinematicModel(engine_tol, groups, rates, cause)
 
 
 def _fit_cause(events: gear_tracker.EngineEvents, profile: Profile, steady: np.ndarray,
@@ -149,8 +127,6 @@ def check_stateful(feat: Features, model: KinematicModel, profile: Profile,
     if eng is not None and model.engine_tol_radps is not None:
         tol = model.engine_tol_radps
         events = gear_tracker.engine_events(feat, profile, eng)
-        if not model.lockup_release:
-            events = replace(events, released=None)
         first = int(np.searchsorted(events.rows, first_row))
         verdicts, state = gear_tracker.track(events, eng, tol, state, first,
                                              model.shift_cause)

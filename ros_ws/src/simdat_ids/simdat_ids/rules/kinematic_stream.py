@@ -85,8 +85,7 @@ class KinematicStream:
             # converter.release: the signals and values, their hold [ns], the last frame
             # holding one (gear_tracker._released, frame by frame).
             conv = eng.converter
-            self._release = (conv.release if conv is not None and model.lockup_release
-                             else ())
+            self._release = () if conv is None else conv.release
             self._release_hold_ns = 0 if conv is None else int(round(conv.release_hold_s * 1e9))
             self._released_ns: int | None = None
             self._w_hist: deque[tuple[int, float]] = deque()  # wheel-0 frames (t, SI value)
