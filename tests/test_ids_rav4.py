@@ -81,6 +81,14 @@ def test_rav4_drive_is_quiet_after_training(drive: FrameBatch, profile: Profile)
     print(f'RAV4 benign: {len(alerts)} engine-coupling alerts over {int(scored.sum())} '
           f'scored frames, {len(checksum)} checksum alerts')
     assert alerts == [] and checksum == []
+    # Every rule (periodicity by clock-offset grids, range, burst, kinematic, integrity): the
+    # paper's per-frame 99th-percentile tolerances gave 2.4 % periodicity FPR here.
+    flagged = np.zeros(len(drive), bool)
+    for a in _detector(drive, profile).detect(drive):
+        flagged[a.frame_index] = True
+    fpr = float(flagged[scored].mean())
+    print(f'RAV4 benign: all-rules FPR {fpr:.5f} over the scored frames')
+    assert fpr <= 1e-3
 
 
 @pytest.mark.parametrize('ramp_s', [0.0, 1.0])

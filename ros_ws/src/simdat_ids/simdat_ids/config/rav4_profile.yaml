@@ -47,6 +47,13 @@ periodicity: {min_frames: 20, aperiodic_jitter_fraction: 0.5}
 range: {margin_fraction: 0.1}
 burst: {window_s: 0.1, count_margin: 2}
 calibration: {quantile: 0.99, scale: 1.0}
+# The new rule set, as road_profile.yaml, with its settings chosen without data there (no
+# RAV4 drive was looked at): tolerances from the exponential tail of the benign residuals at
+# 1e-6 false alarms per frame and check (the paper's per-frame 99th percentile flags ~1 % of
+# benign frames per rule by construction: 2.4 % periodicity FPR on the simulated RAV4 drive's
+# second half, trained on its first), and periodicity by each id's clock-offset grid.
+fit: {method: tail, false_alarm_per_frame: 1.0e-6, tail_fraction: 0.1,
+      periodicity: clock_offset, offset_block_s: 0.5, event_gap_s: 1.0, clock_drift: false}
 kinematic:
   engine:
     engine_speed: ENGINE_RPM.RPM
