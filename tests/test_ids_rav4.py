@@ -83,12 +83,18 @@ def test_rav4_drive_is_quiet_after_training(drive: FrameBatch, profile: Profile)
     assert alerts == [] and checksum == []
     # Every rule (periodicity by clock-offset grids, range, burst, kinematic, integrity): the
     # paper's per-frame 99th-percentile tolerances gave 2.4 % periodicity FPR here.
-    flagged = np.zeros(len(drive), bool)
-    for a in _detector(drive, profile).detect(drive):
-        flagged[a.frame_index] = True
-    fpr = float(flagged[scored].mean())
-    print(f'RAV4 benign: all-rules FPR {fpr:.5f} over the scored frames')
-    assert fpr <= 1e-3
+    from dataclasses import replace
+
+    from simdat_ids.detection.fit_settings import FitSettings
+    fprs = []
+    for p in (profile, replace(profile, fit=FitSettings())):  # shipped; the paper's
+        flagged = np.zeros(len(drive), bool)
+        for a in _detector(drive, p).detect(drive):
+            flagged[a.frame_index] = True
+        fprs.append(float(flagged[scored].mean()))
+    print(f'RAV4 benign: all-rules FPR {fprs[0]:.5f} over the scored frames (with the '
+          f"paper's per-frame 99th-percentile calibration: {fprs[1]:.5f})")
+    assert fprs[0] <= 1e-3 < fprs[1]
 
 
 @pytest.mark.parametrize('ramp_s', [0.0, 1.0])
