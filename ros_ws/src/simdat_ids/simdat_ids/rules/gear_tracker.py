@@ -515,4 +515,3 @@ def steady_residuals(events: EngineEvents, eng: EngineCoupling) -> np.ndarray:
     change = np.concatenate([[0], np.cumsum(key[1:] != key[:-1])])
     stable = change[before] == change[after]
     return res[ok & stable]
-
