@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import struct
+
 import pytest
 
 pytest.importorskip('highway_env')
@@ -104,3 +106,38 @@ def test_closest_lane_equals_highway_env(lanes: int) -> None:
         assert fast.get_closest_lane_index(position, 0.2) == \
             reference.get_closest_lane_index(position, 0.2)
     assert fast._plan is None
+
+
+def _bits(pair: tuple[float, float]) -> tuple[bytes, bytes]:
+    return struct.pack('<d', pair[0]), struct.pack('<d', pair[1])
+
+
+def test_axis_lane_local_coordinates_are_straight_lane_bits() -> None:
+    """AxisStraightLane.local_coordinates gives StraightLane's floats bit for bit (signed
+    zeros included) along each axis direction, on edge and random positions; the network
+    converts only axis-aligned float StraightLanes."""
+    rng = np.random.default_rng(11)
+    edges = [0.0, -0.0, 4.0, -4.0, 1e-310, -1e-310, 1e300, 0.1]
+    ends = [((0.0, 0.0), (100.0, 0.0)), ((0.0, 4.0), (0.0, 50.0)), ((5.0, -0.0), (-95.0, 0.0)),
+            ((0.0, 0.0), (0.0, -30.0)), ((-0.0, 8.0), (250.0, 8.0)), ((3.0, 3.0), (3.0, 3.5))]
+    for start, end in ends:
+        plain = StraightLane(start, end)
+        network = highway_road.FastRoadNetwork()
+        axis = StraightLane(start, end)
+        network.add_lane('a', 'b', axis)
+        assert type(axis) is highway_road.AxisStraightLane
+        positions = [np.array([x, y]) for x in edges + list(start) for y in edges + list(start)]
+        positions += list(rng.uniform(-300.0, 300.0, (2000, 2)))
+        for position in positions:
+            want = plain.local_coordinates(position)
+            got = axis.local_coordinates(position)
+            assert _bits(got) == _bits(want), (start, end, position, want, got)
+            assert axis.local_coordinates(list(position)) == want
+            assert type(got[0]) is float and type(got[1]) is float
+    network = highway_road.FastRoadNetwork()
+    diagonal = StraightLane([0.0, 0.0], [30.0, 40.0])
+    integer = StraightLane(np.array([0, 0]), np.array([10, 0]))
+    sine = SineLane([0.0, 0.0], [100.0, 0.0], amplitude=1.0, pulsation=0.1, phase=0.0)
+    for k, lane in enumerate((diagonal, integer, sine)):
+        network.add_lane(str(k), str(k + 1), lane)
+    assert (type(diagonal), type(integer), type(sine)) == (StraightLane, StraightLane, SineLane)

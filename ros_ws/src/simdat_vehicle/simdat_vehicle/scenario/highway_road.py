@@ -20,7 +20,9 @@ these two loops find their answer:
 ``FastRoadNetwork`` finds a vehicle's closest lane (every vehicle, every step) with highway-env's
 distance, computed in plain floats: on axis-aligned straight lanes the local coordinates are
 exact (products with 0 and +-1), and lanes of one heading share its heading term, so the
-distances and the first-minimum choice are highway-env's.
+distances and the first-minimum choice are highway-env's. Its axis-aligned StraightLanes
+become ``AxisStraightLane``: ``local_coordinates`` (~40 calls a tick at 10 vehicles: steering,
+gaps, lane ends) in plain floats, the bits of numpy's 2-element dot, signed zeros included.
 
 ``tests`` compare both against highway-env's originals on random traffic.
 """
@@ -59,6 +61,44 @@ PRECHECK_MARGIN_M = 1e-6
 """Widening of the collision pre-check [m]: far above rounding, far below any vehicle size."""
 
 
+_AXIS = (-1.0, 0.0, 1.0)
+
+
+class AxisStraightLane(StraightLane):
+    """A StraightLane along an axis whose ``local_coordinates`` skips numpy.
+
+    With direction components in {0, +-1} each product is exact, and numpy's dot of two
+    2-vectors is ``(0.0 + x * c0) + y * c1`` (its +0.0 start decides the sign of a zero
+    sum); ``test_highway_road`` compares both bit for bit. ``FastRoadNetwork.add_lane``
+    turns a StraightLane into one when its start and direction qualify.
+    """
+
+    _axis: tuple[float, float, float, float, float, float]
+
+    @staticmethod
+    def qualifies(lane: Any) -> bool:
+        """A plain StraightLane, float64 start, direction and lateral direction along axes."""
+        return (type(lane) is StraightLane and lane.start.dtype == np.float64
+                and lane.start.shape == (2,) and lane.direction.dtype == np.float64
+                and all(float(v) in _AXIS for v in (*lane.direction, *lane.direction_lateral)))
+
+    def adopt(self) -> None:
+        """Note the start and directions as floats (after the class change)."""
+        self._axis = (float(self.start[0]), float(self.start[1]), float(self.direction[0]),
+                      float(self.direction[1]), float(self.direction_lateral[0]),
+                      float(self.direction_lateral[1]))
+
+    def local_coordinates(self, position: np.ndarray) -> tuple[float, float]:
+        """StraightLane.local_coordinates: (longitudinal, lateral) [m], the same floats."""
+        sx, sy, c0, c1, l0, l1 = self._axis
+        x, y = position.tolist() if type(position) is np.ndarray else position
+        dx, dy = x - sx, y - sy
+        return float((0.0 + dx * c0) + dy * c1), float((0.0 + dx * l0) + dy * l1)
+
+
+_STRAIGHT = (StraightLane, AxisStraightLane)
+
+
 class FastRoadNetwork(RoadNetwork):
     """A RoadNetwork whose closest-lane search skips numpy on axis-aligned straight lanes."""
 
@@ -68,7 +108,11 @@ class FastRoadNetwork(RoadNetwork):
     _planned_lanes = -1
 
     def add_lane(self, _from: str, _to: str, lane: Any) -> None:
-        """RoadNetwork.add_lane; the closest-lane plan is built again on the next search."""
+        """RoadNetwork.add_lane; an axis-aligned StraightLane becomes an AxisStraightLane;
+        the closest-lane plan is built again on the next search."""
+        if AxisStraightLane.qualifies(lane):
+            lane.__class__ = AxisStraightLane
+            lane.adopt()
         super().add_lane(_from, _to, lane)
         self._planned_lanes = -1
 
@@ -81,7 +125,7 @@ class FastRoadNetwork(RoadNetwork):
         for _from, to_dict in self.graph.items():
             for _to, lanes in to_dict.items():
                 for _id, lane in enumerate(lanes):
-                    if type(lane) is not StraightLane:
+                    if type(lane) not in _STRAIGHT:
                         self._plan, self._planned_lanes = None, 0
                         return
                     sx, sy = (float(v) for v in lane.start)
@@ -170,7 +214,7 @@ class FastRoad(Road):
         if not lane_index:
             return None, None
         lane = self.network.get_lane(lane_index)
-        if (self.neighbour_vehicles_connected_lanes or type(lane) is not StraightLane
+        if (self.neighbour_vehicles_connected_lanes or type(lane) not in _STRAIGHT
                 or len(self.vehicles) + len(self.objects) < VECTORISE_FROM):
             return super().neighbour_vehicles(vehicle, lane_index)
         on_lane = self._on_lane
