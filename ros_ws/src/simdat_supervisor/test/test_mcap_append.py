@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from typing import Any
 
 import numpy as np
 from mcap.reader import make_reader
@@ -33,13 +34,18 @@ def _messages(seed: int, count: int) -> list[tuple[int, int, bytes, int]]:
     return out
 
 
-def _write(messages: list[tuple[int, int, bytes, int]], fast: bool) -> bytes:
-    stream = io.BytesIO()
+def _started(stream: io.BytesIO) -> tuple[Any, list[int]]:
+    """A pinned MCAP writer on ``stream``, started, with one schema and three channels."""
     writer = pinned_mcap_writer(stream)
     writer.start(profile='ros2', library=MCAP_LIBRARY)
     schema = writer.register_schema('t/msg/T', 'ros2msg', b'uint8[] data')
-    channels = [writer.register_channel(f'/c{k}', 'cdr', schema, {'k': str(k)})
-                for k in range(3)]
+    return writer, [writer.register_channel(f'/c{k}', 'cdr', schema, {'k': str(k)})
+                    for k in range(3)]
+
+
+def _write(messages: list[tuple[int, int, bytes, int]], fast: bool) -> bytes:
+    stream = io.BytesIO()
+    writer, channels = _started(stream)
     appender = MessageAppender.for_writer(writer, CHUNK_SIZE_BYTES) if fast else None
     assert (appender is not None) == fast
     for k, (channel, time_ns, data, sequence) in enumerate(messages):
@@ -68,11 +74,7 @@ def _write_runs(messages: list[tuple[int, int, bytes, int]]) -> bytes:
     """The same messages through ``add_many``: each run of one channel's messages in one call
     (the flushes at the same messages as ``_write``)."""
     stream = io.BytesIO()
-    writer = pinned_mcap_writer(stream)
-    writer.start(profile='ros2', library=MCAP_LIBRARY)
-    schema = writer.register_schema('t/msg/T', 'ros2msg', b'uint8[] data')
-    channels = [writer.register_channel(f'/c{k}', 'cdr', schema, {'k': str(k)})
-                for k in range(3)]
+    writer, channels = _started(stream)
     appender = MessageAppender.for_writer(writer, CHUNK_SIZE_BYTES)
     assert appender is not None
     k = 0
