@@ -284,8 +284,9 @@ def main(args: list[str] | None = None) -> None:
                      '(not reproducible by design)')
         else:
             node.add_state_publishers(config)
-            if wake.latency_us != NOT_REQUESTED:
-                log.info(wake.hold())  # until the run ends (finally below)
+            if wake.latency_us != NOT_REQUESTED:  # held until the run ends (finally below)
+                status = wake.hold()
+                (log.info if wake.held else log.warning)(status)
             guard = InterruptGuard()   # Ctrl-C: stop at a tick boundary, finalise
             transport = RosTransport(node, executor, client_specs(config.clients),
                                      config.stall_timeout_s, config.stall_policy,
