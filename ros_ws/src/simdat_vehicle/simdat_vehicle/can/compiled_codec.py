@@ -64,8 +64,10 @@ def _network_msb(start: int) -> int:
 
 def _placement(signal: Signal, frame_bits: int) -> tuple[int, str] | None:
     """(shift of the raw value's LSB in its byte-order integer, 'le' or 'be'), or None if the
-    signal does not fit in a frame of ``frame_bits`` bits."""
+    signal does not fit in a frame of ``frame_bits`` bits or is not 1 to 64 bits wide."""
     width = signal.length
+    if width <= 0 or width > 64:
+        return None
     if signal.byte_order == 'little_endian':
         if signal.start < 0 or signal.start + width > frame_bits:
             return None
@@ -165,17 +167,17 @@ def compile_encoder(message: Message, bounds: tuple[tuple[str, float, float], ..
     body: list[str] = ['get = signals.get', 'le = 0', 'be = 0']
     any_le = any_be = False
     for signal, (name, low, high) in zip(message.signals, bounds, strict=True):
-        if signal.name != name or signal.length <= 0 or signal.length > 64:
+        if signal.name != name:
             return None
+        placement = _placement(signal, frame_bits)
+        if placement is None:
+            return None
+        shift, target = placement
         width = signal.length
         if signal.is_signed:
             lowest, highest = -(1 << (width - 1)), (1 << (width - 1)) - 1
         else:
             lowest, highest = 0, (1 << width) - 1
-        placement = _placement(signal, frame_bits)
-        if placement is None:
-            return None
-        shift, target = placement
         any_le |= target == 'le'
         any_be |= target == 'be'
         if name == counter_signal:
@@ -263,8 +265,6 @@ def compile_decoder(message: Message) -> CompiledDecoder | None:
     any_le = any_be = False
     for index, signal in enumerate(message.signals):
         width = signal.length
-        if width <= 0 or width > 64:
-            return None
         placement = _placement(signal, frame_bits)
         if placement is None:
             return None
