@@ -472,10 +472,12 @@ class GridTracker:
         c = np.concatenate([p[1] for p in self._open])
         acquiring = np.isnan(self._phase)[c]
         step = np.full(self._phase.shape[0], np.nan)
-        moved = np.zeros(t.shape[0], bool)
+        # Which frames moved the grids: only fit.jitter_tracking needs them.
+        moved = np.zeros(t.shape[0], bool) if self.model.offset_scale_s is not None else None
         r = block_offsets(t, c, self._phase, self.model.period_s, step, moved)
         self._track_drift(step)
-        self._track_jitter(c[moved], np.abs(r[moved]))
+        if moved is not None:
+            self._track_jitter(c[moved], np.abs(r[moved]))
         waiting = self._waiting
         self._open, self._waiting, self._block = [], [], None
         if not waiting:
