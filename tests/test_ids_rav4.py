@@ -11,6 +11,7 @@ on (the pedal holds); and one SPEED frame with a wrong Toyota checksum.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import cantools
@@ -18,7 +19,8 @@ import numpy as np
 import pytest
 
 from simdat_ids.detection.alerts import RULE_INTEGRITY, RULE_KINEMATIC
-from simdat_ids.detection.detector import Detector
+from simdat_ids.detection.detector import Detector, StreamingDetector
+from simdat_ids.detection.fit_settings import FitSettings
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.ids_client import packaged
 from simdat_ids.detection.model import calibrate
@@ -83,9 +85,6 @@ def test_rav4_drive_is_quiet_after_training(drive: FrameBatch, profile: Profile)
     assert alerts == [] and checksum == []
     # Every rule (periodicity by clock-offset grids, range, burst, kinematic, integrity): the
     # paper's per-frame 99th-percentile tolerances gave 2.4 % periodicity FPR here.
-    from dataclasses import replace
-
-    from simdat_ids.detection.fit_settings import FitSettings
     fprs = []
     for p in (profile, replace(profile, fit=FitSettings())):  # shipped; the paper's
         flagged = np.zeros(len(drive), bool)
@@ -155,9 +154,6 @@ def test_rav4_lockup_release_keeps_the_overrun_quiet(drive: FrameBatch, profile:
     profile's converter.release keeps the coupling quiet, where the same profile without it
     alerts; trained on such a car, the engine tolerance stays the locked one instead of
     taking the slip in. Both streaming paths give the offline alerts."""
-    from dataclasses import replace
-
-    from simdat_ids.detection.detector import StreamingDetector
     eng = profile.engine
     assert eng is not None and eng.converter is not None and eng.converter.release
     bare = replace(profile, engine=replace(eng, converter=replace(eng.converter, release=())))
