@@ -46,13 +46,12 @@ class CpuWakeLatency:
             return self.status
         try:
             fd = os.open(self.path, os.O_WRONLY)
+            try:
+                os.write(fd, struct.pack('=i', self.latency_us))
+            except OSError:
+                os.close(fd)  # a request not written is none
+                raise
         except OSError as err:
-            self.status = f'cpu wake latency: {self.path}: {err.strerror}; {_UNCHANGED}'
-            return self.status
-        try:
-            os.write(fd, struct.pack('=i', self.latency_us))
-        except OSError as err:
-            os.close(fd)
             self.status = f'cpu wake latency: {self.path}: {err.strerror}; {_UNCHANGED}'
             return self.status
         self._fd = fd
