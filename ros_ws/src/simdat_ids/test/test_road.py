@@ -73,11 +73,14 @@ def _rules(ev: LogEvaluation) -> dict[str, Any]:
     return {r.rule: r for r in ev.rules}
 
 
+def _counts(ev: LogEvaluation) -> dict[str, tuple[int, int, int]]:
+    return {r.rule: (r.true_positives, r.false_positives, r.false_alert_events)
+            for r in ev.rules}
+
+
 def test_every_figure_of_the_table_is_pinned(table: dict[tuple[str, str], LogEvaluation]
                                              ) -> None:
-    got = {key: {r.rule: (r.true_positives, r.false_positives, r.false_alert_events)
-                 for r in ev.rules} for key, ev in table.items()}
-    assert got == PINNED
+    assert {key: _counts(ev) for key, ev in table.items()} == PINNED
 
 
 @pytest.mark.parametrize('capture', sorted({c for c, _ in PINNED}))
@@ -232,3 +235,51 @@ def test_readme_crossval_block_is_the_commands_output(capsys) -> None:  # type: 
     assert len(lines) == 8
     for line in lines:
         assert line in readme, line
+
+
+def _held_out_style_folder(tmp_path: Path) -> Path:
+    # The held-out folder's shape: a benign `train` capture, attack captures in `test` and in
+    # `validation`. The benign capture here is correlated_signal's start (before its onset).
+    doc = json.loads((ROAD / 'metadata.json').read_text())
+    start_s = doc['test']['correlated_signal_attack']['injection_interval'][0]
+    lines = (ROAD / 'correlated_signal_attack_1.log').read_text().splitlines()
+    t0 = float(lines[0][1:lines[0].index(')')])
+    benign = [line for line in lines if float(line[1:line.index(')')]) - t0 < start_s]
+    (tmp_path / 'benign_drive.log').write_text('\n'.join(benign) + '\n')
+    reverse = dict(doc['test']['reverse_light_off_attack'])
+    meta = {'train': {'path': '../data/train/benign_drive.log', 'elapsed_sec': start_s},
+            'test': {'fuzzing_attack': doc['test']['fuzzing_attack']},
+            'validation': {'reverse_light_off_attack': reverse}}
+    (tmp_path / 'metadata.json').write_text(json.dumps(meta))
+    for name in ('fuzzing_attack_1.log', 'reverse_light_off_attack_1.log'):
+        (tmp_path / name).symlink_to((ROAD / name).resolve())
+    return tmp_path
+
+
+def test_road_table_scores_validation_captures_and_trains_on_benign_ones(
+        tmp_path: Path, table: dict[tuple[str, str], LogEvaluation],
+        capsys: pytest.CaptureFixture[str]) -> None:
+    folder = _held_out_style_folder(tmp_path)
+    rows = evaluations(folder, str(PROFILE), str(PAPER_PROFILE), str(MODEL))
+    got = {(capture, name): ev for capture, name, ev in rows}
+    assert sorted({capture for capture, _ in got}) == ['fuzzing_attack_1',
+                                                       'reverse_light_off_attack_1']
+    for capture in ('fuzzing_attack_1', 'reverse_light_off_attack_1'):
+        # A validation entry is scored exactly as a test entry is.
+        for name in ('new rules, own start', 'new rules, shipped model'):
+            assert _counts(got[(capture, name)]) == _counts(table[(capture, name)]) == PINNED[
+                (capture, name)]
+        benign = got[(capture, 'new rules, benign captures')]
+        assert benign.model_source == 'benign captures'
+        assert benign.frames_scored == table[(capture, 'new rules, own start')].frames_scored
+    assert 'benign capture (trained on, not scored): benign_drive.log, 20592 frames' in (
+        capsys.readouterr().err)
+
+
+def test_crossval_holds_out_a_benign_capture_whole(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert ids_main(['crossval', str(_held_out_style_folder(tmp_path)), '--json']) == 0
+    splits = {Path(s['held_out']).name: s['frames']
+              for s in json.loads(capsys.readouterr().out)['splits']}
+    assert splits == {'benign_drive.log': 20592, 'fuzzing_attack_1.log': 10376,
+                      'reverse_light_off_attack_1.log': 37251}

@@ -1,9 +1,10 @@
 """`simdat ids crossval`: leave one capture out on the benign training starts (no scored frame).
 
-For every ``*.log`` capture of ROAD_DIR that its ``metadata.json`` describes (or the LOGs
-given with ``--labels``/``--train-until``), the model is trained on the benign starts of the
-other captures and run over the left-out capture's benign start; every alert there is a false
-positive (evaluation/crossval.py). Prints per split the benign frames, minutes, false
+For every ``*.log`` capture of ROAD_DIR that its ``metadata.json`` describes, in any section
+(or the LOGs given with ``--labels``/``--train-until``), the model is trained on the benign
+starts of the other captures and run over the left-out capture's benign start (a benign
+capture, such as ROAD's ``train`` drive, is all start); every alert there is a false positive
+(evaluation/crossval.py). Prints per split the benign frames, minutes, false
 positives and false alert events per rule, each false event, and all splits together.
 ``--fit KEY=VALUE`` overrides a key of the profile's ``fit:`` section, so a candidate setting
 is compared on training data only; ``--inject N`` also inserts N replayed frames into each
@@ -26,6 +27,7 @@ from simdat_ids.detection.fit_settings import parse_fit
 from simdat_ids.detection.profile import Profile, load_profile
 from simdat_ids.errors import InputError
 from simdat_ids.evaluation.crossval import leave_one_out, summary
+from simdat_ids.evaluation.scoring import road_captures
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 
@@ -83,10 +85,8 @@ def run(args: argparse.Namespace) -> int:
         labels = inputs[0] / 'metadata.json'
         if not labels.is_file():
             raise InputError(f'{inputs[0]}: no metadata.json (a ROAD capture folder)')
-        described = json.loads(labels.read_text()).get('test', {})
-        names = {Path(str(v.get('path', ''))).name for v in described.values()
-                 if isinstance(v, dict)}
-        inputs = [p for p in sorted(inputs[0].glob('*.log')) if p.name in names]
+        # A benign capture's start is all of it.
+        inputs = [log for log, _ in road_captures(inputs[0])]
     elif labels is None and args.train_until is None:
         raise InputError('give a ROAD folder, or LOGs with --labels or --train-until')
     profile = with_fit(load_profile(args.profile), args.fit)

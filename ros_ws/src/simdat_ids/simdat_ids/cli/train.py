@@ -49,7 +49,7 @@ from simdat_ids.detection.profile import Profile, load_profile
 from simdat_ids.detection.training import Segment, calibrate_segments
 from simdat_ids.errors import LogFormatError, RunFileError
 from simdat_ids.evaluation.log_reader import read_log
-from simdat_ids.evaluation.scoring import road_attack
+from simdat_ids.evaluation.scoring import road_capture
 from simdat_ids.evaluation.sim_run import SimRun, read_run
 from simdat_ids.rules import secoc_rule
 from simdat_vehicle.outputs import check_outputs
@@ -87,15 +87,19 @@ def train(runs: Sequence[SimRun], profile: Profile, secoc_key: bytes) -> Model:
 
 def benign_start(log: str | Path, labels: str | Path | None, train_until_s: float | None
                  ) -> Segment:
-    """The training segment of a CAN log: frames before its injection onset (``labels``) or
-    before ``train_until_s`` seconds from its first line."""
+    """The training segment of a CAN log: frames before its injection onset (``labels``; all
+    of a capture the labels call benign) or before ``train_until_s`` seconds from its first
+    line."""
     batch, report = read_log(log)
     start_ns = report.first_time_ns if report.first_time_ns >= 0 else int(batch.time_ns[0])
     until = train_until_s
     if until is None:
         if labels is None:
             raise LogFormatError(f'{log}: give --labels or --train-until to train on a log')
-        until = road_attack(labels, str(log)).interval_s[0]
+        attack = road_capture(labels, str(log))
+        if attack is None:
+            return Segment(batch, report.path, report.sha256)
+        until = attack.interval_s[0]
     keep = np.nonzero((batch.time_ns - start_ns) * 1e-9 < until)[0]
     if keep.shape[0] == 0:
         raise LogFormatError(f'{log}: no frames before {until} s to train on')

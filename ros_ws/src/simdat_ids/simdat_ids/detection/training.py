@@ -141,7 +141,7 @@ def calibrate_segments(segments: Sequence[Segment], profile: Profile) -> Model:
     digest = hashlib.sha256()
     for seg in segments:
         digest.update(seg.sha256.encode())
-    source = ', '.join(f'{s.source} ({len(s.frames)} frames before its injection, sha256 '
+    source = ', '.join(f'{s.source} ({len(s.frames)} training frames, sha256 '
                        f'{s.sha256[:16]})' for s in segments)
     fold = np.repeat(np.arange(len(segments)), [len(s.frames) for s in segments])
     model = calibrate(append([s.frames for s in segments]), profile, source,

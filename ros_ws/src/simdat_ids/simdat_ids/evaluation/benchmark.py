@@ -184,15 +184,13 @@ def road_rows(name: str, factory: Factory, road_dir: Path, gap_s: float
     """One detector on every labelled ROAD capture: fitted on its benign start, scored from
     the injection onset on (one row per capture)."""
     from simdat_ids.evaluation.log_reader import read_log
-    from simdat_ids.evaluation.scoring import road_attack, road_labels
+    from simdat_ids.evaluation.scoring import road_captures, road_labels
 
-    metadata = road_dir / 'metadata.json'
-    logs = sorted(road_dir.glob('*.log'))
-    if not logs:
-        raise InputError(f'{road_dir}: no *.log captures')
+    captures = [(log, attack) for log, attack in road_captures(road_dir) if attack is not None]
+    if not captures:
+        raise InputError(f'{road_dir}: no *.log attack captures that metadata.json describes')
     rows = []
-    for log in logs:
-        attack = road_attack(metadata, log.name)
+    for log, attack in captures:
         batch, report = read_log(log)
         if len(batch) == 0:
             raise InputError(f'{log}: no frames')

@@ -11,6 +11,7 @@ line of the log, including lines the reader rejects (the metadata counts from th
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,26 +74,113 @@ def parse_injection_id(raw: object, where: str) -> int | None:
         raise LogFormatError(f'{where}: injection_id {text!r} is neither hex nor XXX') from err
 
 
-def road_attack(metadata_path: str | Path, log_name: str) -> RoadAttack:
-    """The metadata entry of a capture, found by its file name (e.g. fuzzing_attack_1.log)."""
+def road_capture(metadata_path: str | Path, log_name: str) -> RoadAttack | None:
+    """The metadata entry of a capture, found by its file name (e.g. fuzzing_attack_1.log):
+    its labelled injection, or None for a benign capture (an entry without
+    ``injection_interval``, such as the ``train`` drive).
+
+    Two layouts are read. The processed one (``../shared/data/road/metadata.json``) has
+    sections ``train`` (one entry, or entries by name), ``test`` and ``validation`` (entries
+    by name), each entry naming its log by ``path``. ROAD's own ``capture_metadata.json``
+    has the entries at the top, keyed by the capture's file stem. Sections and entries are
+    searched in sorted order, so a name that two sections share resolves the same way every
+    time.
+    """
     path = Path(metadata_path)
+    doc = _metadata(path)
+    found, attack = _lookup(doc, path, Path(log_name).name)
+    if not found:
+        raise LogFormatError(f'{path}: no entry whose path ends in {Path(log_name).name} '
+                             f'(sections searched: {", ".join(sorted(doc)) or "none"})')
+    return attack
+
+
+def road_attack(metadata_path: str | Path, log_name: str) -> RoadAttack:
+    """``road_capture`` for a capture that must carry an injection (LogFormatError naming
+    the capture when the metadata calls it benign)."""
+    attack = road_capture(metadata_path, log_name)
+    if attack is None:
+        raise LogFormatError(f'{metadata_path}: {Path(log_name).name} is a benign capture '
+                             '(no injection_interval): nothing to score against labels')
+    return attack
+
+
+def road_captures(road_dir: Path) -> list[tuple[Path, RoadAttack | None]]:
+    """The ``*.log`` captures of a ROAD folder (sorted by name) that its ``metadata.json``
+    describes, each with its injection (None: benign); a log it does not describe is left
+    out with a ``warning:`` line on standard error."""
+    path = road_dir / 'metadata.json'
+    doc = _metadata(path)
+    described: list[tuple[Path, RoadAttack | None]] = []
+    for log in sorted(road_dir.glob('*.log')):
+        found, attack = _lookup(doc, path, log.name)
+        if found:
+            described.append((log, attack))
+        else:
+            print(f'warning: {log.name}: not described by {path}, left out', file=sys.stderr)
+    return described
+
+
+def _metadata(path: Path) -> dict[str, object]:
     try:
         doc = json.loads(path.read_text())
-        tests = doc['test']
-    except (OSError, ValueError, KeyError, TypeError) as err:  # ValueError: binary, not JSON
+        if not isinstance(doc, dict):
+            raise TypeError(f'the top level is a {type(doc).__name__}, not a mapping')
+    except (OSError, ValueError, TypeError) as err:  # ValueError: binary, not JSON
         reason = ' '.join(str(err).split())[:120]
-        raise LogFormatError(f'{path}: not a ROAD metadata.json ("test" mapping): {reason}'
-                             ) from err
-    for name, entry in sorted(tests.items()):
-        if Path(str(entry.get('path', ''))).name == Path(log_name).name:
-            start, end = entry['injection_interval']
-            return RoadAttack(
-                name=name,
-                interval_s=(float(start), float(end)),
-                injection_id=parse_injection_id(entry['injection_id'], f'{path}: {name}'),
-                payload_mask=str(entry['injection_data_str']).upper().ljust(16, 'X'),
-            )
-    raise LogFormatError(f'{path}: no test entry whose path ends in {Path(log_name).name}')
+        raise LogFormatError(f'{path}: not a ROAD metadata.json: {reason}') from err
+    return doc
+
+
+def _lookup(doc: dict[str, object], path: Path, file_name: str
+            ) -> tuple[bool, RoadAttack | None]:
+    """(whether an entry names ``file_name``, the injection of the first that does)."""
+    for where, entry in _entries(doc):
+        named = entry.get('path')
+        if (Path(str(named)).name if named is not None else f'{where[-1]}.log') == file_name:
+            return True, _attack(entry, where[-1], f'{path}: {".".join(where)}')
+    return False, None
+
+
+_ENTRY_KEYS = frozenset({'path', 'injection_interval', 'elapsed_sec', 'injection_id'})
+
+
+def _entries(doc: dict[str, object]) -> list[tuple[tuple[str, ...], dict[str, object]]]:
+    """(where, entry) of every capture entry: a mapping with an entry's keys is an entry,
+    any other mapping a section of entries."""
+    out: list[tuple[tuple[str, ...], dict[str, object]]] = []
+    for key in sorted(doc):
+        value = doc[key]
+        if not isinstance(value, dict):
+            continue
+        if _ENTRY_KEYS.intersection(value):
+            out.append(((str(key),), value))
+            continue
+        out += [((str(key), str(name)), entry) for name, entry in sorted(value.items())
+                if isinstance(entry, dict)]
+    return out
+
+
+def _attack(entry: dict[str, object], name: str, where: str) -> RoadAttack | None:
+    interval = entry.get('injection_interval')
+    if interval is None:
+        return None
+    try:
+        start, end = (float(x) for x in interval)  # type: ignore[attr-defined]
+    except (TypeError, ValueError) as err:
+        raise LogFormatError(f'{where}.injection_interval: must be [start, end] in seconds, '
+                             f'got {interval!r}') from err
+    if not start <= end:
+        raise LogFormatError(f'{where}.injection_interval: {interval!r} ends before it starts')
+    missing = [key for key in ('injection_id', 'injection_data_str') if key not in entry]
+    if missing:
+        raise LogFormatError(f'{where}: an injection_interval without {" and ".join(missing)}')
+    return RoadAttack(
+        name=name,
+        interval_s=(start, end),
+        injection_id=parse_injection_id(entry['injection_id'], where),
+        payload_mask=str(entry['injection_data_str']).upper().ljust(16, 'X'),
+    )
 
 
 def road_labels(batch: FrameBatch, attack: RoadAttack, capture_start_ns: int) -> np.ndarray:
