@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from simdat_ids.cli.errors import add_debug_alias
+from simdat_ids.cli.log_options import add_channel
 from simdat_ids.cli.train import benign_start
 from simdat_ids.detection.fit_settings import parse_fit
 from simdat_ids.detection.profile import Profile, load_profile
@@ -54,6 +55,7 @@ def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
                              'third of their period (masquerade TPR)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the insertions')
     parser.add_argument('--json', action='store_true', help='one JSON document')
+    add_channel(parser)
     add_debug_alias(parser)
     parser.set_defaults(handler=run)
     return parser
@@ -91,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError('give a ROAD folder, or LOGs with --labels or --train-until')
     profile = with_fit(load_profile(args.profile), args.fit)
     segments = [benign_start(p, labels if args.train_until is None else None,
-                             args.train_until) for p in inputs]
+                             args.train_until, args.channel) for p in inputs]
     splits = leave_one_out(segments, profile, args.inject, args.seed, args.masquerade)
     total = summary(splits)
     if args.json:

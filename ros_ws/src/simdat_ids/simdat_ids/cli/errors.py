@@ -3,13 +3,15 @@
 Handlers raise; they never print errors themselves. :func:`run_handler` turns an error of any
 package's root (``IdsError``, ``VehicleError`` and whatever ``roots`` adds, e.g. the
 supervisor's ``SimdatError``) or an ``OSError`` into one line ``error: ...`` on stderr and exit
-code :data:`EXIT_BAD_INPUT`; ``--debug`` re-raises it with its traceback.
+code :data:`EXIT_BAD_INPUT`; ``--debug`` re-raises it with its traceback. A warning (a DBC
+loaded without strict checks, a log of several buses) is one line ``warning: ...`` too.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -42,12 +44,22 @@ def one_line(err: BaseException) -> str:
     return ' '.join(text.split())
 
 
+def _warning_line(message: Warning | str, category: type[Warning], filename: str,
+                  lineno: int, file: Any = None, line: str | None = None) -> None:
+    """``warnings.showwarning`` as one line on stderr (no source location)."""
+    del category, filename, lineno, file, line
+    print(f'warning: {" ".join(str(message).split())}', file=sys.stderr)
+
+
 def run_handler(handler: Callable[[argparse.Namespace], Any], args: argparse.Namespace,
                 roots: tuple[type[BaseException], ...] = ()) -> int:
     """Run a command's handler; bad input -> one line and exit 2, Ctrl-C -> exit 130."""
     debug = bool(getattr(args, 'debug', False))
     try:
-        return int(handler(args))
+        with warnings.catch_warnings():
+            if not debug:   # --debug keeps Python's form, with the place that warned
+                warnings.showwarning = _warning_line
+            return int(handler(args))
     except (*roots, *ERROR_ROOTS) as err:
         if debug:
             raise

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from simdat_ids.cli.errors import add_debug_alias
+from simdat_ids.cli.log_options import add_channel
 from simdat_ids.detection.model import Model
 from simdat_ids.detection.profile import load_profile
 from simdat_ids.errors import InputError
@@ -40,6 +41,7 @@ def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
                         help='train on frames before this time from the first frame '
                              '(default: injection onset from --labels)')
     parser.add_argument('--save-model', metavar='PATH', help='write the calibrated model')
+    add_channel(parser)
     parser.add_argument('--json', action='store_true',
                         help='print the figures per rule as one JSON document')
     add_debug_alias(parser)
@@ -63,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         check_outputs([('--save-model', Path(args.save_model))],
                       [(name, Path(path)) for name, path in inputs if path])
     profile = load_profile(args.profile)
-    batch, report = read_log(args.log)
+    batch, report = read_log(args.log, args.channel)
     say = (lambda *a, **k: None) if args.json else print
     say(f'read: {report.summary()}')
     if len(batch) == 0:

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from simdat_ids.cli.errors import add_debug_alias
+from simdat_ids.cli.log_options import add_channel
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.ids_client import ids_config
 from simdat_ids.detection.model import Model, calibrate
@@ -85,12 +86,12 @@ def train(runs: Sequence[SimRun], profile: Profile, secoc_key: bytes) -> Model:
     return calibrate(FrameBatch.concat(batches), profile, source, digest.hexdigest(), counts)
 
 
-def benign_start(log: str | Path, labels: str | Path | None, train_until_s: float | None
-                 ) -> Segment:
+def benign_start(log: str | Path, labels: str | Path | None, train_until_s: float | None,
+                 channel: str | None = None) -> Segment:
     """The training segment of a CAN log: frames before its injection onset (``labels``; all
     of a capture the labels call benign) or before ``train_until_s`` seconds from its first
-    line."""
-    batch, report = read_log(log)
+    line (``channel``: that interface's frames only)."""
+    batch, report = read_log(log, channel)
     start_ns = report.first_time_ns if report.first_time_ns >= 0 else int(batch.time_ns[0])
     until = train_until_s
     if until is None:
@@ -122,6 +123,7 @@ def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument('--profile', help='vehicle profile YAML (default: the packaged '
                                           'simdat_profile.yaml)')
     parser.add_argument('--out', required=True, help='model JSON to write')
+    add_channel(parser)
     add_debug_alias(parser)
     parser.set_defaults(handler=run)
     return parser
@@ -136,7 +138,8 @@ def run(args: argparse.Namespace) -> int:
                   + [('--profile', Path(profile_path))])
     profile = load_profile(profile_path)
     if args.labels or args.train_until is not None:
-        segments = [benign_start(p, args.labels, args.train_until) for p in args.runs]
+        segments = [benign_start(p, args.labels, args.train_until, args.channel)
+                    for p in args.runs]
         model = calibrate_segments(segments, profile)
         model.save(args.out)
         for seg in segments:
