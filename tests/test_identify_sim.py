@@ -5,8 +5,12 @@ candump with `simdat export` and identified with `simdat identify --dbc`.
   130 km/h): 7 gears by BIC, every overall ratio within 1 % of vehicle.yaml's.
 - RAV4 (rav4_2018.yaml via rav4_scenario.yaml, 120 s): 6 gears; gears 3-6, which the log shows
   with the converter locked, within 1 %; gears 1 and 2 only ever run with the converter open
-  in the simulator (lock-up from 3rd), so the tool reports them as slip-only, and the preset's
-  ratio lies inside the bracket it gives.
+  in the simulator (lock-up from 3rd), so the tool reports them as slip-only: the least-slip
+  edge of a drive slip mode is an upper bound of the ratio (the pump turns faster than the
+  turbine), no further above it than the converter's highest tabulated speed ratio allows.
+- Coast samples below a coupled line (lock-up released off the pedal) are left out of the
+  line fit and reported; a test runs the same log with the pedal and brake signals hidden
+  (the fallback by the wheels' deceleration).
 - The written profile loads (load_profile), the written preset validates, and identifying
   the same log twice writes the same bytes.
 """
@@ -74,11 +78,44 @@ def test_gear_ratios_within_one_percent(drive: tuple[str, Path, Path], tmp_path:
         if g['locked']:
             assert abs(err) < 0.01
         else:
-            assert abs(ratio['value'] - true) <= ratio['uncertainty']
+            tc = load_preset(preset).torque_converter
+            assert tc is not None
+            assert true <= ratio['value'] + ratio['uncertainty']
+            assert ratio['value'] <= true / tc.speed_ratio_points[-1]
+    dt = result['drivetrain']
+    print(f'  coast samples {dt["coast_samples"]} ({dt["coast_source"]}), released '
+          f'{dt["released_samples"]}, overrun slip '
+          f'{dt["overrun_slip"]["value"] if dt["overrun_slip"] else None}')
     if preset == 'rav4_2018_2.5':
         assert [g['locked'] for g in gears] == [False, False, True, True, True, True]
     else:
         assert all(g['locked'] for g in gears)
+        assert dt['released_samples'] < 100
+
+
+def test_without_pedal_and_brake_signals(drive: tuple[str, Path, Path], tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    """A real log may lack the pedal or brake message: with their DBC signals renamed away,
+    coast samples are told by the wheels' deceleration and the locked gears stay within 1 %."""
+    preset, log, dbc = drive
+    text = dbc.read_text(encoding='utf-8', errors='replace')
+    for name in ('GAS_PEDAL', 'ThrottlePosition', 'BRAKE_PRESSURE', 'BrakeLinePressure',
+                 'BRAKE_PRESSED'):
+        text = text.replace(f' SG_ {name} :', f' SG_ X{name}_HIDDEN :')
+    hidden = tmp_path / dbc.name
+    hidden.write_text(text, encoding='utf-8')
+    result = _identify(log, hidden, preset, tmp_path, capsys)
+    roles = result['roles']
+    assert not roles['pedal'] and not roles['brake_pressure'] and not roles['brake_switches']
+    trans = load_preset(preset).transmission
+    truth = [trans.overall_ratio(g) for g in range(1, trans.gear_count + 1)]
+    gears = result['drivetrain']['gears']
+    print(f'\n{preset} without pedal/brake: {result["drivetrain"]["coast_source"]}; gears '
+          + ', '.join(f'{g["overall_ratio"]["value"]:.4f}' for g in gears))
+    assert len(gears) == len(truth)
+    for g, true in zip(gears, truth, strict=True):
+        if g['locked']:
+            assert abs(g['overall_ratio']['value'] / true - 1.0) < 0.01
 
 
 def test_written_files_load_and_are_reproducible(drive: tuple[str, Path, Path],

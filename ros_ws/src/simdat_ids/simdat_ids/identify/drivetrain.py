@@ -9,17 +9,35 @@ Method (issue 15 section 2):
    drive) is k x tyre radius.
 2. Steady samples only: the log ratio moves by less than ``STEADY_STEP`` to both neighbours
    (a shift, a slipping clutch or converter moves it faster).
-3. A Gaussian mixture with a uniform background on log k, the number of components chosen by
+3. Lock-up released off the pedal (``_released``): a converter automatic may open its lock-up
+   whenever the driver is off the accelerator or on the brake (Toyota's ECT ECU does, on the
+   stop light switch and the throttle's idle contacts [TOY-ECT], rav4_2018.yaml). The wheels
+   then drive the engine through the open converter, below the gear line by the overrun
+   slip, and those samples form lines of their own that are no gears. So the coupled lines
+   are first found on the drive samples alone (pedal on, brake off), and coast samples
+   further below one than its residual allows (``OVERRUN_BAND_SD`` robust sd, at least
+   ``STEADY_STEP``) and by less than ``MAX_OVERRUN_SLIP`` are left out of the fit (reported
+   as ``released_samples`` and ``overrun_slip``). Coast samples are told by the brake switch
+   (the first ``BRAKE_PRESSED``-like bit the log holds) or else the brake pressure above
+   ``BRAKE_ON`` of its range, and the pedal at or below ``COAST_PEDAL`` of its range; a
+   stale one (older than ``PEDAL_MAX_AGE_S``) counts as coast. Without a pedal signal the
+   wheels slowing (``_decelerating``) stands in for it: on a level road the wheels drive the
+   engine only while the car slows (a downhill overrun at steady speed is missed).
+4. A Gaussian mixture with a uniform background on log k, the number of components chosen by
    BIC (``mixture.py``). Components closer than ``MERGE_GAP`` are merged (a line is not
    exactly Gaussian, so BIC spends several components on it); each narrow merged group
    (robust sd < ``MAX_LINE_SD``, share >= ``MIN_WEIGHT``) is a line on which engine and
    wheels turn in a fixed ratio.
-4. Lines, fastest ratio first, are gears 1..G. With a pedal signal each line's share of
+5. Lines, fastest ratio first, are gears 1..G. With a pedal signal each line's share of
    closed-pedal (coast) samples is reported; a converter that is open in a gear shows as two
    lines, one above the gear ratio in drive (turbine slower than the pump) and one below it
    on the overrun (pump slower): such a pair (a drive-only line and a coast-only line less than
    ``MAX_PAIR_GAP`` apart) is one gear whose ratio lies between them; its estimate is their
    geometric mean with half the gap as its uncertainty, and the gear is reported unlocked.
+   Since step 3 such a coast line is taken for a released lock-up and left out whenever the
+   drive-only fit finds its drive line narrow: from speeds alone a gear open both ways at a
+   steady load looks like a locked gear released on the overrun, and [TOY-ECT] says the
+   latter is what a Toyota does; such a gear then reads as locked, high by its drive slip.
    Samples off every line below ``lockup speed`` are the converter's or clutch's slip states.
 
 What the log cannot give: the tyre radius. Only engine speed per wheel speed is observable;
@@ -32,7 +50,7 @@ must be tighter than that.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -73,6 +91,20 @@ COAST_PEDAL = 0.01
 """Pedal at or below this fraction of its range (or 1 %) counts as released (coast)."""
 MIN_SHARE = 0.1
 """A line is 'drive only' or 'coast only' when the other kind is below this share."""
+BRAKE_ON = 0.01
+"""Brake pressure above this fraction of its range counts as braking (the stop light switch
+closes before the pressure rises; 1 % as for the pedal)."""
+PEDAL_MAX_AGE_S = 1.0
+"""A pedal or brake sample older than this tells nothing about a frame [s]."""
+DECEL_HALF_WINDOW_S = 0.25
+"""Without a pedal signal: the wheel speed slope is taken over +- this [s] (twenty 80 Hz wheel
+frames; well under a coast's duration)."""
+MAX_OVERRUN_SLIP = 0.15
+"""A coast sample at most this far below a coupled line in log ratio (15 %, an open
+converter's slip near its coupling point and beyond) is that gear with its lock-up released."""
+OVERRUN_BAND_SD = 3.0
+"""A coast sample within this many robust sd of a coupled line, and at least STEADY_STEP (the
+1 % accuracy goal; wheel-speed quantisation alone reaches it at low speed), is on it."""
 
 
 @dataclass(frozen=True)
@@ -123,6 +155,16 @@ class DrivetrainFit:
     """Highest engine speed while creeping below MIN_SPEED_MPS (a lower bound of the stall
     speed; only written for a converter)."""
     notes: tuple[str, ...] = ()
+    coast_source: str = ''
+    """Which signals told the coast samples (engine possibly driven by the wheels)."""
+    coast_samples: int = 0
+    """Steady moving samples off the pedal or on the brake."""
+    released_samples: int = 0
+    """Coast samples below a coupled line by more than its residual: lock-up released off
+    the pedal; dropped before the line fit."""
+    overrun_slip: Fitted | None = None
+    """Median slip 1 - engine / line speed of the released samples; None with fewer than
+    MIN_LINE_SAMPLES of them."""
     line_times_ns: tuple[np.ndarray, ...] = field(default=(), compare=False, repr=False)
     """Per line: the times of its samples [ns] (for the per-gear rate limits)."""
 
@@ -182,22 +224,42 @@ def identify_drivetrain(batch: FrameBatch, roles: Roles, train_end_ns: int | Non
     steady[1:] &= step < STEADY_STEP
     steady[:-1] &= step < STEADY_STEP
     xs, ts = x[steady], t[steady]
-    pedal = _pedal(batch, roles, ts)
+    coast, coast_source = _coast(batch, roles, wheels, ts)
+    released, slip_values = _released(xs, coast)
+    keep = ~released
+    steady_idx = np.nonzero(steady)[0][keep]
+    xs, ts = xs[keep], ts[keep]
+    pedal = coast[keep].astype(float) if roles.pedal and _has(batch, roles, roles.pedal) \
+        else None
     gear_signal = _gear_at(batch, roles, ts)
+    overrun = None
+    if released.sum() >= MIN_LINE_SAMPLES:
+        tr = t[steady][released]
+        first, last = _span_s(tr, t0)
+        overrun = Fitted(float(np.median(slip_values)),
+                         float(np.std(slip_values) / math.sqrt(_blocks(tr))),
+                         int(released.sum()), first, last,
+                         'median of 1 - engine speed / the coupled line above it, on coast '
+                         f'samples ({coast_source}) below that line by more than '
+                         f'{OVERRUN_BAND_SD:g} robust sd and {STEADY_STEP:.0%}', '1')
+
+    def done(fit: DrivetrainFit) -> DrivetrainFit:
+        return replace(fit, coast_source=coast_source, coast_samples=int(coast.sum()),
+                       released_samples=int(released.sum()), overrun_slip=overrun)
+
     fit, table = select_mixture(xs, MAX_COMPONENTS, MIN_SD, BIN_WIDTH)
     if fit is None:
-        return DrivetrainFit('not identifiable: no steady engine/wheel ratio', radius,
-                             tyre_radius_source, tyre_scale=scale, idle_speed_rpm=idle,
-                             max_speed_rpm=redline)
+        return done(DrivetrainFit('not identifiable: no steady engine/wheel ratio', radius,
+                                  tyre_radius_source, tyre_scale=scale, idle_speed_rpm=idle,
+                                  max_speed_rpm=redline))
     lines, members = _lines(fit, xs, ts, pedal, gear_signal, t0)
     if not lines:
-        return DrivetrainFit('not identifiable: no narrow ratio line', radius,
-                             tyre_radius_source, bic=table, tyre_scale=scale,
-                             idle_speed_rpm=idle, max_speed_rpm=redline)
+        return done(DrivetrainFit('not identifiable: no narrow ratio line', radius,
+                                  tyre_radius_source, bic=table, tyre_scale=scale,
+                                  idle_speed_rpm=idle, max_speed_rpm=redline))
     gears, notes = _gears(lines, radius)
     on_line = np.zeros(x.shape[0], bool)
-    steady_idx = np.nonzero(steady)[0]
-    vs = v[moving][steady]
+    vs = v[moving][steady][keep]
     slip_speeds: list[np.ndarray] = []
     slip_times: list[np.ndarray] = []
     for line, m in zip(lines, members, strict=True):
@@ -207,13 +269,17 @@ def identify_drivetrain(batch: FrameBatch, roles: Roles, train_end_ns: int | Non
         else:
             on_line[steady_idx[m]] = True
     slip = _slip_speed(slip_speeds, slip_times, t0)
-    return DrivetrainFit(
+    if overrun is not None:
+        notes = (*notes, f'lock-up released off the pedal: {int(released.sum())} of '
+                 f'{int(coast.sum())} coast samples ran below a coupled line (median slip '
+                 f'{overrun.value:.2%}), left out of the line fit ({coast_source})')
+    return done(DrivetrainFit(
         status='identified', tyre_radius_m=radius, tyre_radius_source=tyre_radius_source,
         gears=gears, lines=lines, bic=table, components_chosen=len(fit.components),
         steady_samples=int(xs.shape[0]), moving_samples=int(x.shape[0]),
         off_line_share=float(1.0 - on_line.mean()), slip_below_speed_mps=slip,
         tyre_scale=scale, idle_speed_rpm=idle, max_speed_rpm=redline, stall_speed_rpm=stall,
-        notes=notes, line_times_ns=tuple(ts[m] for m in members))
+        notes=notes, line_times_ns=tuple(ts[m] for m in members)))
 
 
 def _lines(fit: MixtureFit, xs: np.ndarray, ts: np.ndarray, pedal: np.ndarray | None,
@@ -341,18 +407,96 @@ def _gears(lines: tuple[Line, ...], radius: float) -> tuple[tuple[Gear, ...], tu
     return tuple(gears), tuple(notes)
 
 
-def _pedal(batch: FrameBatch, roles: Roles, ts: np.ndarray) -> np.ndarray | None:
-    """Per sample: 1.0 if the pedal was released (coast), 0.0 if pressed; None: no pedal."""
-    if not roles.pedal:
-        return None
-    spec = roles.signals[roles.pedal]
-    s = _sorted(series(batch, spec, roles.pedal))
+def _latest(batch: FrameBatch, roles: Roles, name: str, ts: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """``name``'s value as of each instant, whether it was fresh, and its full range (the
+    DBC's maximum, else the largest value seen); None when the log has no such frame."""
+    spec = roles.signals[name]
+    s = _sorted(series(batch, spec, name))
     if len(s) == 0:
         return None
-    full = spec.maximum if spec.maximum not in (None, 0.0) else float(np.max(s.value) or 1.0)
-    value, ok = sample_at(s, ts, int(1e9))
-    released = (value <= COAST_PEDAL * abs(float(full or 1.0))) & ok
-    return released.astype(float)
+    full = spec.maximum if spec.maximum not in (None, 0.0) else float(np.max(s.value))
+    value, ok = sample_at(s, ts, int(PEDAL_MAX_AGE_S * 1e9))
+    return value, ok, abs(float(full or 1.0))
+
+
+def _coast(batch: FrameBatch, roles: Roles, wheels: list[Series], ts: np.ndarray
+           ) -> tuple[np.ndarray, str]:
+    """Per sample: True where the engine may be driven by the wheels (brake on, pedal
+    released, or, without a pedal signal, the car slowing), or where the signal that says so
+    is stale; and which signals said it."""
+    coast = np.zeros(ts.shape[0], bool)
+    used: list[str] = []
+    for name in roles.brake_switches:
+        got = _latest(batch, roles, name, ts)
+        if got is not None:
+            coast |= (got[0] > 0.5) | ~got[1]
+            used.append(f'{name} on')
+            break
+    else:
+        got = _latest(batch, roles, roles.brake_pressure, ts) if roles.brake_pressure else None
+        if got is not None:
+            coast |= (got[0] > BRAKE_ON * got[2]) | ~got[1]
+            used.append(f'{roles.brake_pressure} > {BRAKE_ON:g} of {got[2]:g}')
+    got = _latest(batch, roles, roles.pedal, ts) if roles.pedal else None
+    if got is not None:
+        coast |= (got[0] <= COAST_PEDAL * got[2]) | ~got[1]
+        used.append(f'{roles.pedal} <= {COAST_PEDAL:g} of {got[2]:g}')
+    else:
+        coast |= _decelerating(wheels, ts)
+        used.append(f'no pedal signal: driven wheels slowing over +-{DECEL_HALF_WINDOW_S:g} s')
+    return coast, ', or '.join(used)
+
+
+def _decelerating(wheels: list[Series], ts: np.ndarray) -> np.ndarray:
+    """Per sample: the driven wheels' mean speed fell by more than one raw step over
+    +- DECEL_HALF_WINDOW_S (or is not known there)."""
+    half = int(DECEL_HALF_WINDOW_S * 1e9)
+    age = int(MAX_AGE_S * 1e9)
+    before, ok_b = mean_at(wheels, ts - half, age)
+    after, ok_a = mean_at(wheels, ts + half, age)
+    lsb = max(w.lsb_si for w in wheels)
+    return (after - before < -lsb) | ~ok_b | ~ok_a
+
+
+def _has(batch: FrameBatch, roles: Roles, name: str) -> bool:
+    """The log holds frames of ``name``."""
+    return len(series(batch, roles.signals[name], name)) > 0
+
+
+def _released(xs: np.ndarray, coast: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Coast samples (log ratio ``xs``) whose engine ran below a coupled line by more than its
+    residual and by less than MAX_OVERRUN_SLIP, on no other line: the lock-up released off
+    the pedal. The coupled lines are the narrow ones of a fit on the drive samples alone
+    (slip modes give no line: below them the converter is open anyway, and the pair logic
+    uses those samples). Returns the mask over ``xs`` and those samples' slip."""
+    none = np.zeros(xs.shape[0], bool)
+    drive = ~coast
+    if not coast.any() or drive.sum() < MIN_LINE_SAMPLES:
+        return none, np.zeros(0)
+    fit, _ = select_mixture(xs[drive], MAX_COMPONENTS, MIN_SD, BIN_WIDTH)
+    if fit is None:
+        return none, np.zeros(0)
+    xd = xs[drive]
+    lines, members = _lines(fit, xd, np.zeros(xd.shape[0], np.int64), None, None, 0)
+    coupled = []
+    for line, m in zip(lines, members, strict=True):
+        if line.slipping:
+            continue
+        centre = float(np.median(xd[m]))
+        sd = 1.4826 * float(np.median(np.abs(xd[m] - centre)))
+        coupled.append((centre, max(STEADY_STEP, OVERRUN_BAND_SD * sd)))
+    if not coupled:
+        return none, np.zeros(0)
+    centres = np.array([c for c, _ in coupled])
+    bands = np.array([b for _, b in coupled])
+    gap = centres[None, :] - xs[:, None]  # > 0: the sample runs below the line
+    on_any = (np.abs(gap) <= bands[None, :]).any(axis=1)
+    below = (gap > bands[None, :]) & (gap < MAX_OVERRUN_SLIP)
+    released = coast & ~on_any & below.any(axis=1)
+    # The slip against the nearest coupled line above the sample.
+    nearest = np.where(below, gap, np.inf).min(axis=1)
+    return released, 1.0 - np.exp(-nearest[released])
 
 
 def _gear_at(batch: FrameBatch, roles: Roles, ts: np.ndarray) -> np.ndarray | None:
