@@ -8,9 +8,11 @@ candump with `simdat export` and identified with `simdat identify --dbc`.
   in the simulator (lock-up from 3rd), so the tool reports them as slip-only: the least-slip
   edge of a drive slip mode is an upper bound of the ratio (the pump turns faster than the
   turbine), no further above it than the converter's highest tabulated speed ratio allows.
-- Coast samples below a coupled line (lock-up released off the pedal) are left out of the
-  line fit and reported; a test runs the same log with the pedal and brake signals hidden
-  (the fallback by the wheels' deceleration).
+- The preset releases lock-up off the pedal (torque_converter.lockup_release_off_pedal,
+  [TOY-ECT]): on the overrun the engine runs below the gear line. The tool leaves those coast
+  samples out of the line fit (they were taken for gear lines: gear 1 at 8.54 against 14.37)
+  and reports them; a test runs the same log with the pedal and brake signals hidden (the
+  fallback by the wheels' deceleration).
 - The written profile loads (load_profile), the written preset validates, and identifying
   the same log twice writes the same bytes.
 """
@@ -88,6 +90,11 @@ def test_gear_ratios_within_one_percent(drive: tuple[str, Path, Path], tmp_path:
           f'{dt["overrun_slip"]["value"] if dt["overrun_slip"] else None}')
     if preset == 'rav4_2018_2.5':
         assert [g['locked'] for g in gears] == [False, False, True, True, True, True]
+        # The preset releases lock-up off the pedal: the coast slip is found, near the
+        # preset's coast speed ratio.
+        coast_ratio = load_preset(preset).torque_converter.coast_speed_ratio
+        assert dt['released_samples'] > 100
+        assert 0.0 < dt['overrun_slip']['value'] <= 1.0 - coast_ratio + 0.01
     else:
         assert all(g['locked'] for g in gears)
         assert dt['released_samples'] < 100

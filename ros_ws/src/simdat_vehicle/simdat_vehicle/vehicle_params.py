@@ -265,6 +265,9 @@ class TorqueConverterParams(ConfigModel):
     """Lock-up hysteresis: closes above the on speed, opens below the off speed."""
     lockup_engagement_s: Positive
     """Time the closing lock-up clutch slips before it couples [s] (controlled apply)."""
+    lockup_release_off_pedal: bool = False
+    """Lock-up opens while the driver is off the accelerator or on the brake (Toyota's ECT
+    cancels it on the stop light switch and on the throttle's idle contacts)."""
     slip_time_constant_s: Positive
 
     @model_validator(mode='after')

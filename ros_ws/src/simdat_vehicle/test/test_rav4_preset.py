@@ -72,10 +72,30 @@ def test_rpm_against_speed_per_gear_and_slip_below_lockup(run):
     low = steady & (speed_kmh < TC.lockup_off_speed_kmh) & (rpm > kin + 1.0)
     assert low.sum() > 1000
     assert np.all((slip[low] > 0.0) & (slip[low] < 1.0))
-    # In 6th at cruise the lock-up is closed: rpm per km/h is the kinematic 20.0.
+    # In 6th on the accelerator the lock-up is closed: rpm per km/h is the kinematic 20.0
+    # (once a re-apply's controlled slip is over). Off it (coasting, braking) lock-up is open
+    # [TOY-ECT]: the wheels drive the engine through the converter, below the turbine, and
+    # never below idle.
+    throttle = np.array([o.throttle for o in run.outputs])
     sixth = steady & (run.gear == 6)
-    if sixth.any():
-        assert np.allclose(rpm[sixth] / speed_kmh[sixth], 20.0, atol=0.05)
+
+    def held_s(mask: np.ndarray) -> np.ndarray:  # how long ``mask`` has held at each tick [s]
+        k = np.arange(mask.shape[0])
+        breaks = np.flatnonzero(~mask)
+        last = breaks[np.maximum(np.searchsorted(breaks, k, side='right') - 1, 0)]
+        return np.where(mask, (k - np.where(k >= breaks[0], last, -1)) * DT, 0.0) \
+            if breaks.shape[0] else k * DT
+
+    settle_s = TC.lockup_engagement_s + 5 * TC.slip_time_constant_s
+    on = sixth & (held_s(throttle > 0.0) > settle_s)
+    assert on.sum() > 100
+    assert np.allclose(rpm[on] / speed_kmh[on], 20.0, atol=0.05)
+    settled_off = 5 * TC.slip_time_constant_s  # the open converter's settling, also after a shift
+    off = (sixth & (held_s(throttle <= 0.0) > settled_off)
+           & (held_s(~shifting) > settled_off))
+    assert off.sum() > 20
+    assert np.all(rpm[off] < kin[off] + 1e-6)
+    assert np.all(rpm[off] >= VEHICLE.engine.idle_speed_rpm - 1e-9)
 
 
 def test_wltc_no_hunting_and_every_gear():

@@ -14,6 +14,11 @@
 #          (Toyota's specification table for the XA40): 176 hp at 6000 rpm, 172 lb-ft at
 #          4100 rpm, 3,610 lb, P225/65R17, width 72.6 in; height 65.4 in from Toyota's 2013
 #          reveal (141love.net report of the LA Auto Show debut).
+# [TOY-ECT] Toyota ECT training text "Control of Lock-up" / "Control of Flex Lock-up" (Engine
+#          & ECT ECU), reproduced at youronlinemechanic.com/control-of-lock-up/ and
+#          toyotaguru.us/engine-control-systems/control-of-lockup.html: lock-up is cancelled
+#          on the stop light switch, the throttle's IDL contacts closing, low coolant
+#          temperature and during up- and downshifts.
 # [lit]    the textbook or standard named; [est] engineering estimate for a figure Toyota does
 #          not publish, typical of the vehicle class, stated as such.
 name: Toyota RAV4 2018 2.5 U760E
@@ -87,6 +92,11 @@ torque_converter:
   # of > 100 rpm slip after a lock-up command at which an OBD monitor sets P0741 (Saab 9-3
   # A/T service data).
   lockup_engagement_s: 1.0              # [est] slip speed falls linearly to 0 over this time
+  # Toyota's ECT ECU cancels lock-up when the stop light switch comes on and when the
+  # throttle's idle contacts close [TOY-ECT]: off the accelerator the engine runs on the open
+  # converter (coast_speed_ratio below the turbine), and lock-up closes again, as above,
+  # once the driver is back on it.
+  lockup_release_off_pedal: true
   slip_time_constant_s: 0.2             # [est] engine + pump settling while the converter slips
 brake:
   front_piston_diameter_m: 0.060        # [est] single-piston floating caliper, compact SUV

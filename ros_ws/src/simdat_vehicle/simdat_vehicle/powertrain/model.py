@@ -17,7 +17,8 @@ Launch device, one of two (vehicle preset):
 - a torque converter with lock-up clutch (the RAV4's U760E). Open, the engine runs at the
   pump speed that passes the turbine torque (torque_converter.solve), at least idle, and
   delivers the pump torque T_t / TR; the slip is 1 - SR. Locked (speed and gear above the
-  lock-up line, with hysteresis), the engine is coupled, slip 0. Lock-up engages as a
+  lock-up line, with hysteresis; with lockup_release_off_pedal not while off the
+  accelerator or braking), the engine is coupled, slip 0. Lock-up engages as a
   controlled slip (the apply pressure rises over lockup_engagement_s): the slip speed
   w_e - w_kinematic left when it closes falls linearly to 0 over that time, so the engine
   speed changes by (slip speed) / lockup_engagement_s, not all in one tick. Opening, the
@@ -72,6 +73,8 @@ class PowertrainModelState:
     lockup_slip_bound_radps: float = 0.0
     """Largest slip speed w_e - w_turbine the closing lock-up clutch still allows, signed
     [rad/s]; 0 once coupled."""
+    throttle_closed: bool = False
+    """The last tick's throttle was closed (what a TCM reads from the idle contacts)."""
 
 
 def make_params(vehicle: VehicleParams) -> PowertrainParams:
@@ -162,9 +165,9 @@ def pedal_estimate(params: PowertrainParams, state: PowertrainModelState,
 
 
 def _next_lockup(params: PowertrainParams, state: PowertrainModelState, speed_mps: float,
-                 gear: int) -> bool:
+                 gear: int, pedal_off: bool) -> bool:
     tc = params.vehicle.torque_converter
-    if tc is None or gear < tc.lockup_min_gear:
+    if tc is None or gear < tc.lockup_min_gear or (pedal_off and tc.lockup_release_off_pedal):
         return False
     if state.lockup_engaged:
         return speed_mps >= tc.lockup_off_speed_kmh / 3.6
@@ -243,7 +246,10 @@ def step(
         clutch_torque = traction_torque * trans.efficiency / ratio
     kinematic_speed = wheel_speed * ratio
     previous = state.base_engine_speed_radps
-    lockup = _next_lockup(params, state, speed_mps, tstate.gear)
+    # Off the accelerator as the TCM sees it: the stop light switch, or the throttle's idle
+    # contacts closed at the last tick (the throttle this tick follows from the engine speed).
+    lockup = _next_lockup(params, state, speed_mps, tstate.gear,
+                          inputs.brake_active or state.throttle_closed)
     engagement_left = slip_bound = 0.0
 
     tc = vehicle.torque_converter
@@ -327,4 +333,5 @@ def step(
     return PowertrainModelState(transmission=tstate, base_engine_speed_radps=engine_speed,
                                 lockup_engaged=lockup,
                                 lockup_engagement_left_s=engagement_left,
-                                lockup_slip_bound_radps=slip_bound), outputs
+                                lockup_slip_bound_radps=slip_bound,
+                                throttle_closed=solution.throttle <= 0.0), outputs
