@@ -7,6 +7,10 @@ frames. Then an RPM masquerade is written into the scored part (ENGINE_RPM carri
 checksum or counter in this DBC, so the frames stay protocol-correct): constant 6500 rpm, and a
 1 s ramp from the genuine value to 6500 rpm, each for 4 s, while the genuine GAS_PEDAL frames go
 on (the pedal holds); and one SPEED frame with a wrong Toyota checksum.
+
+The preset releases lock-up off the pedal, so both drives slip on the overrun. A second drive,
+tests/scenarios/rav4_coast.yaml, coasts 23 s above the lock-up speed: the profile's release
+signals are tested on its simulated slip and on the same drive rebuilt with a deeper one.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from pathlib import Path
 
 import cantools
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from simdat_ids.detection.alerts import RULE_INTEGRITY, RULE_KINEMATIC
@@ -27,6 +32,7 @@ from simdat_ids.detection.model import calibrate
 from simdat_ids.detection.profile import Profile, load_profile
 from simdat_ids.evaluation.sim_run import read_run
 from simdat_supervisor import cli
+from simdat_vehicle.vehicle_params import load_preset
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / 'ros_ws/src/simdat_vehicle/simdat_vehicle'
@@ -116,78 +122,111 @@ def test_rav4_rpm_masquerade_caught(drive: FrameBatch, profile: Profile, ramp_s:
     assert tpr >= 0.95 and latency <= 0.1
 
 
-OVERRUN_SLIP = 0.08  # engine 8 % below the turbine: an open converter driven by the wheels
-OVERRUN_TRAIN_NS = 45_000_000_000  # 45-60 s holds the drive's longest overrun (50-54 s)
-GAS_PEDAL, BRAKE_MODULE = 705, 548
+OVERRUN_TRAIN_NS = 40_000_000_000  # 40-70 s of rav4_coast.yaml holds its overrun (41-64 s)
+DEEP_SLIP = 0.08  # a looser converter on the overrun than the preset's (~4.5 % here)
+RAV4 = load_preset('rav4_2018_2.5')
 
 
-def _overrun(drive: FrameBatch) -> tuple[FrameBatch, np.ndarray]:
-    """The drive as a car whose TCM opens lock-up off the accelerator and on the brake
-    ([TOY-ECT] in rav4_profile.yaml), which the simulator's preset does not do: every
-    ENGINE_RPM frame above the profile's lock-up speed whose latest GAS_PEDAL says released
-    (or BRAKE_MODULE pressed) re-encoded OVERRUN_SLIP below its value; those frames."""
+@pytest.fixture(scope='module')
+def coast(tmp_path_factory: pytest.TempPathFactory) -> tuple[FrameBatch, np.ndarray,
+                                                             np.ndarray]:
+    """tests/scenarios/rav4_coast.yaml (seed 3): cruise, then 23 s off the accelerator. The
+    frames, and per frame (from the run's own powertrain state, ecu_states.parquet, the
+    latest tick at each frame; not from the frames the IDS reads): whether it is an
+    ENGINE_RPM frame at which the simulated engine ran below its gear's coupled line by more
+    than the profile's relative tolerance, above the profile's lock-up speed (the preset
+    releases lock-up off the accelerator and on the brake, torque_converter.
+    lockup_release_off_pedal, [TOY-ECT]), and the gear line there [rpm]."""
+    out = tmp_path_factory.mktemp('rav4_coast') / 'run'
+    assert cli.main(['run', '--scenario', str(ROOT / 'tests/scenarios/rav4_coast.yaml'),
+                     '--mode', 'inprocess', '--seed', '3',
+                     '--clients', 'brake,bus,powertrain,sensor', '--out', str(out),
+                     '--quiet']) == 0
+    drive = read_run(out).frames
+    with pytest.warns(UserWarning, match='PCS_HUD'):
+        eng = load_profile(packaged('rav4_profile.yaml')).engine
+    assert eng is not None and eng.converter is not None
+    t = pq.read_table(out / 'parquet' / 'ecu_states.parquet', columns=[
+        'time_ns', 'powertrain_gear', 'powertrain_engine_speed_radps',
+        'powertrain_wheel_speed_radps']).to_pydict()
+    gear = np.asarray(t['powertrain_gear'], np.int64)
+    wheel = np.asarray(t['powertrain_wheel_speed_radps'])
+    line = wheel * np.array([RAV4.transmission.overall_ratio(int(g)) if g > 0 else np.nan
+                             for g in gear])
+    below = ((gear > 0) & (wheel * RAV4.body.tyre_rolling_radius_m
+                           >= eng.converter.lockup_min_speed_mps)
+             & (np.asarray(t['powertrain_engine_speed_radps'])
+                < line * (1.0 - eng.relative_tolerance)))
+    tick = np.maximum(np.searchsorted(np.asarray(t['time_ns']), drive.time_ns,
+                                      side='right') - 1, 0)
+    hit = (drive.arbitration_id == ENGINE_RPM) & below[tick]
+    return drive, hit, line[tick] * 60.0 / (2.0 * np.pi)
+
+
+def _deeper(drive: FrameBatch, hit: np.ndarray, line_rpm: np.ndarray) -> FrameBatch:
+    """The drive as a car whose converter slips DEEP_SLIP on the overrun: each slipping
+    ENGINE_RPM frame re-encoded DEEP_SLIP below its gear line."""
     db = cantools.database.load_file(str(VEHICLE / 'dbc/toyota_new_mc_pt.dbc'), strict=False)
-    rpm_msg = db.get_message_by_frame_id(ENGINE_RPM)
+    msg = db.get_message_by_frame_id(ENGINE_RPM)
     data = drive.data.copy()
-    released = braking = False
-    speed_kmh = 0.0
-    hit = np.zeros(len(drive), bool)
-    for i, fid in enumerate(drive.arbitration_id.tolist()):
-        if fid == GAS_PEDAL:
-            released = db.decode_message(fid, bytes(data[i]))['GAS_RELEASED'] == 1
-        elif fid == BRAKE_MODULE:
-            braking = db.decode_message(fid, bytes(data[i]))['BRAKE_PRESSED'] == 1
-        elif fid == SPEED:
-            speed_kmh = float(db.decode_message(fid, bytes(data[i]))['SPEED'])
-        elif fid == ENGINE_RPM and (released or braking) and speed_kmh >= 56.2:
-            values = rpm_msg.decode(bytes(data[i]), decode_choices=False)
-            values['RPM'] *= 1.0 - OVERRUN_SLIP
-            data[i] = np.frombuffer(rpm_msg.encode(values, strict=False), np.uint8)
-            hit[i] = True
-    return FrameBatch(drive.time_ns, drive.arbitration_id, drive.dlc, data,
-                      drive.is_extended), hit
+    for i in np.nonzero(hit)[0]:
+        values = msg.decode(bytes(data[i]), decode_choices=False)
+        values['RPM'] = line_rpm[i] * (1.0 - DEEP_SLIP)
+        data[i] = np.frombuffer(msg.encode(values, strict=False), np.uint8)
+    return FrameBatch(drive.time_ns, drive.arbitration_id, drive.dlc, data, drive.is_extended)
 
 
-def test_rav4_lockup_release_keeps_the_overrun_quiet(drive: FrameBatch, profile: Profile
-                                                     ) -> None:
-    """On a car whose lock-up opens off the pedal (the drive rebuilt with OVERRUN_SLIP), the
-    profile's converter.release keeps the coupling quiet, where the same profile without it
-    alerts; trained on such a car, the engine tolerance stays the locked one instead of
-    taking the slip in. Both streaming paths give the offline alerts."""
+def test_rav4_lockup_release_keeps_the_overrun_quiet(
+        coast: tuple[FrameBatch, np.ndarray, np.ndarray], profile: Profile) -> None:
+    """The simulated RAV4 opens its lock-up off the pedal (rav4_coast.yaml coasts 23 s with
+    the engine ~4.5 % below the gear line), and, built from it, a car that slips DEEP_SLIP.
+
+    - On the simulated slip the shipped profile is quiet; so is the profile without the
+      release signals (the slip fits the locked band, 3 % plus the tolerance trained on the
+      launch); trained where the slip happens, the engine tolerance stays the locked one with
+      the release signals and takes the slip in without them.
+    - On the deeper slip the release signals keep the coupling quiet, where the profile
+      without them alerts. Both streaming paths give the offline alerts."""
+    drive, hit, line_rpm = coast
     eng = profile.engine
     assert eng is not None and eng.converter is not None and eng.converter.release
     bare = replace(profile, engine=replace(eng, converter=replace(eng.converter, release=())))
-    slipping, hit = _overrun(drive)
     train = drive.time_ns < TRAIN_UNTIL_NS
     scored = ~train
     assert hit[scored].sum() > 100
-    counts = []
-    for p in (profile, bare):
-        model = calibrate(drive.take(np.nonzero(train)[0]), p, 'rav4_scenario seed 3, 0-30 s')
-        counts.append(sum(1 for a in Detector(p, model).detect(slipping)
-                          if hit[a.frame_index] and a.rule == RULE_KINEMATIC
-                          and 'wheel speed' in a.detail))
-    # Trained where the slip happens (45-60 s): the tolerance with and without the release.
-    later = slipping.time_ns >= OVERRUN_TRAIN_NS
-    tol, tol_bare = (calibrate(slipping.take(np.nonzero(later)[0]), p, '45-60 s')
-                     .kinematic.engine_tol_radps for p in (profile, bare))
-    assert tol is not None and tol_bare is not None
-    print(f'RAV4 overrun slip {OVERRUN_SLIP:.0%} on {int(hit[scored].sum())} scored ENGINE_RPM '
-          f'frames: {counts[0]} coupling alerts with the release signals, {counts[1]} without;'
-          f' trained on 45-60 s, engine tolerance {tol * 60 / (2 * np.pi):.1f} rpm with them, '
-          f'{tol_bare * 60 / (2 * np.pi):.1f} rpm without')
-    assert counts[0] == 0 and counts[1] > 10
-    assert tol_bare > 2 * tol
-    detector = Detector(profile, calibrate(drive.take(np.nonzero(train)[0]), profile, '0-30'))
-    offline = detector.detect(slipping)
-    t = slipping.time_ns - slipping.time_ns[0]
+    deeper = _deeper(drive, hit, line_rpm)
+    counts: dict[str, list[int]] = {}
+    for name, frames in (('simulated', drive), ('deeper', deeper)):
+        counts[name] = []
+        for p in (profile, bare):
+            model = calibrate(frames.take(np.nonzero(train)[0]), p, 'rav4_coast, 0-30 s')
+            counts[name].append(sum(1 for a in Detector(p, model).detect(frames)
+                                    if hit[a.frame_index] and a.rule == RULE_KINEMATIC
+                                    and 'wheel speed' in a.detail))
+    # Trained where the slip happens (40-70 s): the tolerance with and without the release.
+    later = drive.time_ns >= OVERRUN_TRAIN_NS
+    tols = {name: [calibrate(frames.take(np.nonzero(later)[0]), p, '40-70 s')
+                   .kinematic.engine_tol_radps * 60 / (2 * np.pi) for p in (profile, bare)]
+            for name, frames in (('simulated', drive), ('deeper', deeper))}
+    for name in counts:
+        print(f'RAV4 overrun ({name} slip) on {int(hit[scored].sum())} scored ENGINE_RPM '
+              f'frames: {counts[name][0]} coupling alerts with the release signals, '
+              f'{counts[name][1]} without; trained on 40-70 s, engine tolerance '
+              f'{tols[name][0]:.1f} rpm with them, {tols[name][1]:.1f} rpm without')
+    assert counts['simulated'][0] == 0 and counts['deeper'][0] == 0
+    assert counts['deeper'][1] > 10
+    assert tols['simulated'][1] > 2 * tols['simulated'][0]
+    assert tols['deeper'][1] > 2 * tols['deeper'][0]
+    detector = Detector(profile, calibrate(deeper.take(np.nonzero(train)[0]), profile, '0-30'))
+    offline = detector.detect(deeper)
+    t = deeper.time_ns - deeper.time_ns[0]
     edges = np.searchsorted(t, np.arange(0, int(t[-1]) + 20_000_000, 20_000_000))
     for per_frame in (True, False):
         stream = StreamingDetector(detector, per_frame=per_frame)
         assert (stream._frames is not None) == per_frame
         streamed = []
-        for a, b in zip(edges[:-1], [*edges[1:-1], len(slipping)], strict=True):
-            streamed += stream.feed_batch(slipping.take(slice(int(a), int(b))))
+        for a, b in zip(edges[:-1], [*edges[1:-1], len(deeper)], strict=True):
+            streamed += stream.feed_batch(deeper.take(slice(int(a), int(b))))
         streamed += stream.flush()
         assert sorted(streamed, key=lambda x: (x.frame_index, x.rule, x.detail)) == offline
 
