@@ -20,12 +20,18 @@ candump with `simdat export` and identified with `simdat identify --dbc`.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
+from simdat_ids.detection.alerts import RULE_KINEMATIC
+from simdat_ids.detection.detector import Detector
+from simdat_ids.detection.model import calibrate
 from simdat_ids.detection.profile import load_profile
+from simdat_ids.evaluation.sim_run import read_run
 from simdat_supervisor import cli
 from simdat_vehicle.can.database import VehicleNetwork
 from simdat_vehicle.vehicle_params import load_preset, load_vehicle_params
@@ -107,13 +113,15 @@ def test_without_pedal_and_brake_signals(drive: tuple[str, Path, Path], tmp_path
     preset, log, dbc = drive
     text = dbc.read_text(encoding='utf-8', errors='replace')
     for name in ('GAS_PEDAL', 'ThrottlePosition', 'BRAKE_PRESSURE', 'BrakeLinePressure',
-                 'BRAKE_PRESSED'):
+                 'BRAKE_PRESSED', 'GAS_RELEASED'):
         text = text.replace(f' SG_ {name} :', f' SG_ X{name}_HIDDEN :')
     hidden = tmp_path / dbc.name
     hidden.write_text(text, encoding='utf-8')
     result = _identify(log, hidden, preset, tmp_path, capsys)
     roles = result['roles']
-    assert not roles['pedal'] and not roles['brake_pressure'] and not roles['brake_switches']
+    assert not (roles['pedal'] or roles['pedal_released'] or roles['brake_pressure']
+                or roles['brake_switches'])
+    assert result['drivetrain']['coast_source'].startswith('no pedal signal')
     trans = load_preset(preset).transmission
     truth = [trans.overall_ratio(g) for g in range(1, trans.gear_count + 1)]
     gears = result['drivetrain']['gears']
@@ -150,3 +158,44 @@ def test_written_files_load_and_are_reproducible(drive: tuple[str, Path, Path],
                  if s.checksum == 'toyota' or s.crc_signal is not None}
     written = yaml.safe_load((first / 'profile.yaml').read_text(encoding='utf-8'))
     assert protected and protected <= {e['message'] for e in written['integrity']}
+
+
+def test_identified_release_keeps_a_coasting_rav4_quiet(
+        drive: tuple[str, Path, Path], tmp_path: Path, tmp_path_factory: pytest.TempPathFactory,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """Where the log shows the lock-up released off the pedal, the written profile names the
+    on/off signals that told it as its converter release. The RAV4 profile identified on the
+    120 s drive, trained on the first 30 s of another drive that then coasts 23 s above the
+    lock-up speed (tests/scenarios/rav4_coast.yaml): no coupling alert with the release,
+    alerts without it. The Golf (a dual-clutch box) gets no converter section."""
+    preset, log, dbc = drive
+    result = _identify(log, dbc, preset, tmp_path, capsys)
+    written = yaml.safe_load((tmp_path / 'profile.yaml').read_text(encoding='utf-8'))
+    engine = written['kinematic']['engine']
+    if preset != 'rav4_2018_2.5':
+        assert 'converter' not in engine and not result['drivetrain']['release_signals']
+        return
+    release = engine['converter']['release']
+    assert [r['signal'] for r in release] == ['BRAKE_MODULE.BRAKE_PRESSED',
+                                              'GAS_PEDAL.GAS_RELEASED']
+    assert 'converter_release' in written['provenance']
+    out = tmp_path_factory.mktemp('rav4_coast') / 'run'
+    assert cli.main(['run', '--scenario', str(ROOT / 'tests/scenarios/rav4_coast.yaml'),
+                     '--mode', 'inprocess', '--seed', '3',
+                     '--clients', 'brake,bus,powertrain,sensor', '--out', str(out),
+                     '--quiet']) == 0
+    frames = read_run(out).frames
+    with pytest.warns(UserWarning, match='PCS_HUD'):
+        profile = load_profile(tmp_path / 'profile.yaml')
+    eng = profile.engine
+    assert eng is not None and eng.converter is not None
+    bare = replace(profile, engine=replace(eng, converter=replace(eng.converter, release=())))
+    train = frames.time_ns < 30_000_000_000
+    counts = []
+    for p in (profile, bare):
+        model = calibrate(frames.take(np.nonzero(train)[0]), p, 'rav4_coast seed 3, 0-30 s')
+        counts.append(sum(1 for a in Detector(p, model).detect(frames)
+                          if not train[a.frame_index] and a.rule == RULE_KINEMATIC))
+    print(f'\nidentified RAV4 profile on rav4_coast.yaml after 30 s: {counts[0]} kinematic '
+          f'alerts with the identified release, {counts[1]} without')
+    assert counts[0] == 0 and counts[1] > 10

@@ -19,7 +19,8 @@ Method (issue 15 section 2):
    ``STEADY_STEP``) and by less than ``MAX_OVERRUN_SLIP`` are left out of the fit (reported
    as ``released_samples`` and ``overrun_slip``). Coast samples are told by the brake switch
    (the first ``BRAKE_PRESSED``-like bit the log holds) or else the brake pressure above
-   ``BRAKE_ON`` of its range, and the pedal at or below ``COAST_PEDAL`` of its range; a
+   ``BRAKE_ON`` of its range, an accelerator-released bit (``GAS_RELEASED``-like) and the
+   pedal at or below ``COAST_PEDAL`` of its range; a
    stale one (older than ``PEDAL_MAX_AGE_S``) counts as coast. Without a pedal signal the
    wheels slowing (``_decelerating``) stands in for it: on a level road the wheels drive the
    engine only while the car slows (a downhill overrun at steady speed is missed).
@@ -165,6 +166,9 @@ class DrivetrainFit:
     overrun_slip: Fitted | None = None
     """Median slip 1 - engine / line speed of the released samples; None with fewer than
     MIN_LINE_SAMPLES of them."""
+    release_signals: tuple[str, ...] = ()
+    """With an overrun slip: the on/off signals (1: brake on / pedal released) that told the
+    coast samples, which the written profile names as its converter release."""
     line_times_ns: tuple[np.ndarray, ...] = field(default=(), compare=False, repr=False)
     """Per line: the times of its samples [ns] (for the per-gear rate limits)."""
 
@@ -224,13 +228,13 @@ def identify_drivetrain(batch: FrameBatch, roles: Roles, train_end_ns: int | Non
     steady[1:] &= step < STEADY_STEP
     steady[:-1] &= step < STEADY_STEP
     xs, ts = x[steady], t[steady]
-    coast, coast_source = _coast(batch, roles, wheels, ts)
+    coast, coast_source, coast_bits = _coast(batch, roles, wheels, ts)
     released, slip_values = _released(xs, coast)
     keep = ~released
     steady_idx = np.nonzero(steady)[0][keep]
     xs, ts = xs[keep], ts[keep]
-    pedal = coast[keep].astype(float) if roles.pedal and _has(batch, roles, roles.pedal) \
-        else None
+    told = [n for n in (roles.pedal, *roles.pedal_released) if n and _has(batch, roles, n)]
+    pedal = coast[keep].astype(float) if told else None
     gear_signal = _gear_at(batch, roles, ts)
     overrun = None
     if released.sum() >= MIN_LINE_SAMPLES:
@@ -245,7 +249,8 @@ def identify_drivetrain(batch: FrameBatch, roles: Roles, train_end_ns: int | Non
 
     def done(fit: DrivetrainFit) -> DrivetrainFit:
         return replace(fit, coast_source=coast_source, coast_samples=int(coast.sum()),
-                       released_samples=int(released.sum()), overrun_slip=overrun)
+                       released_samples=int(released.sum()), overrun_slip=overrun,
+                       release_signals=coast_bits if overrun is not None else ())
 
     fit, table = select_mixture(xs, MAX_COMPONENTS, MIN_SD, BIN_WIDTH)
     if fit is None:
@@ -421,31 +426,44 @@ def _latest(batch: FrameBatch, roles: Roles, name: str, ts: np.ndarray
 
 
 def _coast(batch: FrameBatch, roles: Roles, wheels: list[Series], ts: np.ndarray
-           ) -> tuple[np.ndarray, str]:
+           ) -> tuple[np.ndarray, str, tuple[str, ...]]:
     """Per sample: True where the engine may be driven by the wheels (brake on, pedal
     released, or, without a pedal signal, the car slowing), or where the signal that says so
-    is stale; and which signals said it."""
+    is stale; which signals said it; and the on/off bits among them (1: coast), which an
+    IDS profile can name as a converter release."""
     coast = np.zeros(ts.shape[0], bool)
     used: list[str] = []
+    bits: list[str] = []
     for name in roles.brake_switches:
         got = _latest(batch, roles, name, ts)
         if got is not None:
             coast |= (got[0] > 0.5) | ~got[1]
             used.append(f'{name} on')
+            bits.append(name)
             break
     else:
         got = _latest(batch, roles, roles.brake_pressure, ts) if roles.brake_pressure else None
         if got is not None:
             coast |= (got[0] > BRAKE_ON * got[2]) | ~got[1]
             used.append(f'{roles.brake_pressure} > {BRAKE_ON:g} of {got[2]:g}')
+    pedal = False
+    for name in roles.pedal_released:
+        got = _latest(batch, roles, name, ts)
+        if got is not None:
+            coast |= (got[0] > 0.5) | ~got[1]
+            used.append(f'{name} on')
+            bits.append(name)
+            pedal = True
+            break
     got = _latest(batch, roles, roles.pedal, ts) if roles.pedal else None
     if got is not None:
         coast |= (got[0] <= COAST_PEDAL * got[2]) | ~got[1]
         used.append(f'{roles.pedal} <= {COAST_PEDAL:g} of {got[2]:g}')
-    else:
+        pedal = True
+    if not pedal:
         coast |= _decelerating(wheels, ts)
         used.append(f'no pedal signal: driven wheels slowing over +-{DECEL_HALF_WINDOW_S:g} s')
-    return coast, ', or '.join(used)
+    return coast, ', or '.join(used), tuple(bits)
 
 
 def _decelerating(wheels: list[Series], ts: np.ndarray) -> np.ndarray:

@@ -56,6 +56,11 @@ def provenance(ident: Identification, log_name: str, log_sha256: str) -> dict[st
                        ('max_engine_speed_seen_rpm', dt.max_speed_rpm)):
             if f is not None:
                 out[key] = f.text()
+        if dt.overrun_slip is not None:
+            out['converter_release'] = (
+                f'{dt.released_samples} of {dt.coast_samples} coast samples ({dt.coast_source})'
+                f' below a coupled line; overrun slip {dt.overrun_slip.text()}; release '
+                f'signals: {", ".join(dt.release_signals) or "none on/off"}')
     if dt.tyre_scale:
         for name, f in dt.tyre_scale.items():
             out[f'tyre_scale {name}'] = f.text()

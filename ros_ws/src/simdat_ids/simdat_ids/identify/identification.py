@@ -60,7 +60,8 @@ class Identification:
             'train_span_s': [round(x, 6) for x in self.train_span_s],
             'roles': {k: getattr(self.roles, k) for k in (
                 'engine_speed', 'wheel_speeds', 'driven_wheels', 'vehicle_speed', 'gear',
-                'target_gear', 'pedal', 'brake_pressure', 'brake_switches', 'source')},
+                'target_gear', 'pedal', 'pedal_released', 'brake_pressure', 'brake_switches',
+                'source')},
             'drivetrain': {
                 'status': dt.status, 'tyre_radius_m': dt.tyre_radius_m,
                 'tyre_radius_source': dt.tyre_radius_source,
@@ -80,6 +81,7 @@ class Identification:
                 'slip_below_speed_mps': _j(dt.slip_below_speed_mps),
                 'coast_source': dt.coast_source, 'coast_samples': dt.coast_samples,
                 'released_samples': dt.released_samples,
+                'release_signals': list(dt.release_signals),
                 'overrun_slip': _j(dt.overrun_slip),
                 'idle_speed_rpm': _j(dt.idle_speed_rpm),
                 'max_speed_seen_rpm': _j(dt.max_speed_rpm),

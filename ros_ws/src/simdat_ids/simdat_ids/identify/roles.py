@@ -1,6 +1,6 @@
 """Which signal plays which part: engine speed, driven-wheel speeds, vehicle speed, gear,
-pedal, brake pressure, brake switch; from a skeleton profile (the names it gives) or from a
-DBC (by name).
+pedal, pedal-released bit, brake pressure, brake switch; from a skeleton profile (the names it
+gives) or from a DBC (by name).
 
 A skeleton is an IDS profile YAML (``simdat schema profile``) whose drivetrain figures may be
 missing: ``kinematic.engine`` may name the signals and leave out ``gear_ratios``. Without a
@@ -32,6 +32,7 @@ _PEDAL = re.compile(r'(^|\.)(THROTTLE_?POSITION|GAS_PEDAL|ACCEL_?PEDAL(_?POS(ITI
                     re.I)
 _BRAKE = re.compile(r'(^|\.)BRAKE_?(LINE_?)?PRESSURE$', re.I)
 _BRAKE_SWITCH = re.compile(r'(^|\.)BRAKE_?(PRESSED|SWITCH|LIGHT_?SWITCH)$', re.I)
+_PEDAL_RELEASED = re.compile(r'(^|\.)(GAS|ACCEL_?PEDAL|THROTTLE)_?(RELEASED|IDLE)$', re.I)
 SPEED_UNITS = ('km/h', 'm/s')
 
 
@@ -54,6 +55,9 @@ class Roles:
     brake_switches: tuple[str, ...] = ()
     """Stop-light switch bits (1: brake on), every name that matches: a DBC may define the
     bit in several messages and a car sends only some (the first one the log holds is used)."""
+    pedal_released: tuple[str, ...] = ()
+    """Accelerator-released (idle contact) bits (1: released), every name that matches; the
+    first the log holds is used."""
     source: str = ''
     skeleton: dict[str, Any] = field(default_factory=dict, compare=False)
     """The skeleton profile as read (empty with --dbc), the writer's starting point."""
@@ -92,6 +96,7 @@ def roles_from_dbc(path: Path) -> Roles:
         pedal=_first(names, _PEDAL, signals),
         brake_pressure=_first(names, _BRAKE, signals),
         brake_switches=tuple(n for n in names if _BRAKE_SWITCH.search(n)),
+        pedal_released=tuple(n for n in names if _PEDAL_RELEASED.search(n)),
         source=f'dbc {path.name} (roles by signal name)',
         dbc_entry=str(path.resolve()),
     )
@@ -147,6 +152,7 @@ def roles_from_skeleton(path: Path) -> Roles:
         pedal=_first(names, _PEDAL, signals),
         brake_pressure=brake,
         brake_switches=tuple(n for n in names if _BRAKE_SWITCH.search(n)),
+        pedal_released=tuple(n for n in names if _PEDAL_RELEASED.search(n)),
         source=f'skeleton {path.name}',
         skeleton=doc,
         dbc_entry=dbc_entry,

@@ -94,6 +94,10 @@ def _engine_section(fit: DrivetrainFit, roles: Roles, dynamics: tuple[RateFit, .
             conv['stall_speed_rpm'] = _round(max(fit.stall_speed_rpm.value,
                                                  conv.get('stall_speed_rpm', 0.0)), 4)
         conv.setdefault('stall_speed_rpm', 3000.0)
+        if fit.release_signals and not conv.get('release'):
+            # The log showed the lock-up released off the pedal (drivetrain step 3): the
+            # band may open whenever one of the signals that told it says so.
+            conv['release'] = [{'signal': n, 'values': [1]} for n in fit.release_signals]
         engine['converter'] = conv
     elif not slipping:
         engine.pop('converter', None)
@@ -165,7 +169,8 @@ def profile_document(name: str, roles: Roles, fit: DrivetrainFit,
         kin['rate_limits'] = [limits[k] for k in sorted(limits)]
     doc['kinematic'] = kin
     listed = {s if isinstance(s, str) else s.get('name') for s in doc['signals']}
-    for r in kin.get('rate_limits', []):
+    release = ((kin.get('engine') or {}).get('converter') or {}).get('release') or []
+    for r in [*kin.get('rate_limits', []), *release]:
         if r['signal'] not in listed:
             doc['signals'].append(r['signal'])
             listed.add(r['signal'])
