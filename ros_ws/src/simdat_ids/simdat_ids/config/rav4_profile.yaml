@@ -123,6 +123,8 @@ kinematic:
                                      WHEEL_SPEEDS.WHEEL_SPEED_RL, WHEEL_SPEEDS.WHEEL_SPEED_RR],
        max_age_s: 0.05}
 # Toyota's additive checksum on every message of this DBC that has a CHECKSUM byte [DBC].
+# Training arms each check (rules/integrity.py): one that fails on more than 1 % of the
+# benign training frames of its message does not hold on that car: disarmed, with a warning.
 integrity:
   - {message: SPEED, checksum: toyota}
   - {message: GAS_PEDAL, checksum: toyota}
@@ -132,5 +134,5 @@ integrity:
   - {message: PCM_CRUISE_2, checksum: toyota}
 provenance:
   figures: 'see the tags above: [DBC], [TMC-AT], [TMC-SD], [TMC-EN], [LTN], [TM], [OP], [est]'
-  fitted: 'nothing in this file; tolerances are fitted by simdat ids train / eval --train-until
-    on the benign part of each drive'
+  fitted: 'nothing in this file; tolerances, and which integrity checks run, are fitted by
+    simdat ids train / eval --train-until on the benign part of each drive'

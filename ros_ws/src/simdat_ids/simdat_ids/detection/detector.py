@@ -98,7 +98,7 @@ class Detector:
             kin,
         ]
         if self.profile.integrity:
-            columns.append(integrity.check(feat, self.profile))
+            columns.append(integrity.check(feat, self.profile, self.model.integrity))
         return columns, tracker, grids
 
     def detect(self, batch: FrameBatch) -> list[Alert]:

@@ -72,7 +72,8 @@ class FrameStream:
         self._burst = BurstStream(model.burst, model.periodicity, profile.fit.tail)
         self._latest = Latest()
         self._kinematic = KinematicStream(model.kinematic, profile, signals, self._latest)
-        self._integrity = IntegrityStream(profile) if profile.integrity else None
+        self._integrity = (IntegrityStream(profile, model.integrity) if profile.integrity
+                           else None)
         self._secoc = secoc
         self._secured = frozenset(secoc.messages) if secoc is not None else frozenset()
 

@@ -18,7 +18,7 @@ import numpy as np
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.profile import Profile
 from simdat_ids.errors import ModelFileError
-from simdat_ids.rules import burst, clock_offset, kinematic, periodicity, range_rule
+from simdat_ids.rules import burst, clock_offset, integrity, kinematic, periodicity, range_rule
 from simdat_ids.rules.features import Features
 from simdat_ids.rules.secoc_rule import SecOcModel
 from simdat_ids.rules.shift_cause import ShiftCauseModel
@@ -48,6 +48,7 @@ class Model:
     kinematic: kinematic.KinematicModel
     secoc: SecOcModel = SecOcModel()
     clock_offset: clock_offset.ClockOffsetModel | None = None  # fit.periodicity clock_offset
+    integrity: integrity.IntegrityModel | None = None  # with the profile's integrity: entries
 
     def to_json_bytes(self) -> bytes:
         """The model as canonical JSON bytes (sorted keys, so the file is reproducible)."""
@@ -69,6 +70,8 @@ class Model:
         }
         if self.clock_offset is not None:
             doc['clock_offset'] = _arrays(self.clock_offset)
+        if self.integrity is not None:
+            doc['integrity'] = {key: list(value) for key, value in vars_of(self.integrity).items()}
         text = json.dumps(doc, sort_keys=True, indent=1, allow_nan=True)
         return (text + '\n').encode()
 
@@ -103,6 +106,8 @@ class Model:
                                  tuple(bool(e) for e in sec.get('enforced', ()))),
                 clock_offset=(None if doc.get('clock_offset') is None else
                               _unarrays(clock_offset.ClockOffsetModel, doc['clock_offset'])),
+                integrity=(None if doc.get('integrity') is None else integrity.IntegrityModel(
+                    **{key: tuple(value) for key, value in doc['integrity'].items()})),
             )
         except (KeyError, TypeError, ValueError) as err:
             raise ModelFileError(f'{where}: missing or invalid key: {err}') from err
@@ -150,6 +155,7 @@ def calibrate(
         kinematic=kinematic.calibrate(feat, profile),
         secoc=secoc_model(secoc_counts or {}),
         clock_offset=offsets,
+        integrity=integrity.calibrate(feat, profile),
     )
 
 

@@ -13,9 +13,18 @@ Kinds of checksum (the algorithms opendbc's packers use, re-implemented over num
 A counter must advance by one (mod its modulo) from the previous frame of the same id. The
 alerts have their own rule id (``RULE_INTEGRITY``), detail naming the check, so a checksum
 failure is told apart from a value out of its learned range.
+
+Training arms each check (``calibrate``): a checksum or counter that fails on more than 1 %
+of the benign training frames of its message does not hold on this car (another algorithm, a
+counter in another place, a logger that drops frames), so it is disarmed with a warning instead
+of alarming on every frame of that id. A check whose message the training frames lack stays
+armed: the profile's word is all there is.
 """
 
 from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,7 +35,7 @@ from simdat_ids.detection.alerts import (
     AlertColumns,
 )
 from simdat_ids.detection.frames import EXTENDED_KEY_BIT
-from simdat_ids.detection.profile import IntegrityCheck, Profile
+from simdat_ids.detection.profile import IntegrityCheck, Profile, ProfileWarning
 from simdat_ids.detection.signals import decode_raw
 from simdat_ids.rules.features import Features
 from simdat_vehicle.can.e2e import crc8_sae_j1850
@@ -77,29 +86,93 @@ def expected_checksum(check: IntegrityCheck, data: np.ndarray, dlc: np.ndarray) 
     raise ValueError(f'unknown checksum kind {check.checksum!r}')
 
 
-def check(feat: Features, profile: Profile) -> AlertColumns:
-    """Checksum and counter alerts of every ``integrity:`` entry of the profile."""
-    out = AlertBuilder(RULE_INTEGRITY)
+ARM_FRACTION = 0.99
+"""A check runs when at least this share of its message's benign training frames pass."""
+
+
+@dataclass(frozen=True)
+class IntegrityModel:
+    """Per check of the profile's ``integrity:`` entries, in their order ('MSG checksum',
+    'MSG counter'): benign training frames judged, failures, and whether the check runs."""
+
+    names: tuple[str, ...] = ()
+    frames: tuple[int, ...] = ()
+    failures: tuple[int, ...] = ()
+    armed: tuple[bool, ...] = ()
+
+    def runs(self, name: str) -> bool:
+        """Whether the check ``name`` runs (a check the model does not know does)."""
+        return dict(zip(self.names, self.armed, strict=True)).get(name, True)
+
+
+def checksum_name(chk: IntegrityCheck) -> str:
+    """The name of an entry's checksum check in the model."""
+    return f'{chk.message} checksum'
+
+
+def counter_name(chk: IntegrityCheck) -> str:
+    """The name of an entry's counter check in the model."""
+    return f'{chk.message} counter'
+
+
+def _judged(feat: Features, chk: IntegrityCheck
+            ) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(check name, rows judged, got, want, bad) of the checksum and the counter of one entry
+    (those it declares)."""
     batch = feat.batch
-    for chk in profile.integrity:
-        rows = np.nonzero((feat.key == chk.frame_key) & (batch.dlc >= chk.length))[0]
+    rows = np.nonzero((feat.key == chk.frame_key) & (batch.dlc >= chk.length))[0]
+    data = batch.data[rows]
+    out = []
+    if chk.checksum is not None and chk.checksum_spec is not None:
+        got = decode_raw(data, chk.checksum_spec)
+        want = expected_checksum(chk, data, batch.dlc[rows].astype(np.int64))
+        out.append((checksum_name(chk), rows, got, want, got != want))
+    if chk.counter_spec is not None and chk.counter_modulo > 1:
+        counter = decode_raw(data, chk.counter_spec)
         if rows.shape[0] == 0:
-            continue
-        data = batch.data[rows]
-        if chk.checksum is not None and chk.checksum_spec is not None:
-            got = decode_raw(data, chk.checksum_spec)
-            want = expected_checksum(chk, data, batch.dlc[rows].astype(np.int64))
-            bad = got != want
-            out.add(rows[bad], got[bad].astype(float), want[bad].astype(float), SEVERITY_HIGH,
-                    f'{chk.message} checksum ({chk.checksum}) mismatch [raw]')
-        if chk.counter_spec is not None and chk.counter_modulo > 1:
-            counter = decode_raw(data, chk.counter_spec)
+            out.append((counter_name(chk), rows, counter, counter, counter != counter))
+        else:
             prev = feat.prev[rows]
-            pos = np.searchsorted(rows, prev)
-            pos_c = np.minimum(pos, rows.shape[0] - 1)
-            has = (prev >= 0) & (rows[pos_c] == prev)
-            expected = (counter[pos_c] + 1) % chk.counter_modulo
-            bad = has & (counter != expected)
-            out.add(rows[bad], counter[bad].astype(float), expected[bad].astype(float),
-                    SEVERITY_HIGH, f'{chk.message} counter did not advance by one [raw]')
+            pos = np.minimum(np.searchsorted(rows, prev), rows.shape[0] - 1)
+            has = (prev >= 0) & (rows[pos] == prev)
+            expected = (counter[pos] + 1) % chk.counter_modulo
+            out.append((counter_name(chk), rows[has], counter[has], expected[has],
+                        (counter != expected)[has]))
+    return out
+
+
+def calibrate(feat: Features, profile: Profile) -> IntegrityModel | None:
+    """Arm every check on benign frames (None without ``integrity:`` entries); a disarmed one
+    is a ``ProfileWarning`` naming it and its failure count."""
+    if not profile.integrity:
+        return None
+    names, frames, failures, armed = [], [], [], []
+    for chk in profile.integrity:
+        for name, rows, _got, _want, bad in _judged(feat, chk):
+            n, k = int(rows.shape[0]), int(np.count_nonzero(bad))
+            on = n == 0 or n - k >= ARM_FRACTION * n
+            names.append(name)
+            frames.append(n)
+            failures.append(k)
+            armed.append(on)
+            if not on:
+                warnings.warn(f'{profile.name}: integrity check {name} fails on {k} of {n} '
+                              'benign training frames: it does not hold on this car, so it is '
+                              'disarmed (check the profile)', ProfileWarning, stacklevel=2)
+    return IntegrityModel(tuple(names), tuple(frames), tuple(failures), tuple(armed))
+
+
+def check(feat: Features, profile: Profile, model: IntegrityModel | None = None
+          ) -> AlertColumns:
+    """Checksum and counter alerts of every ``integrity:`` entry of the profile that the model
+    arms (every one without a model)."""
+    out = AlertBuilder(RULE_INTEGRITY)
+    for chk in profile.integrity:
+        for name, rows, got, want, bad in _judged(feat, chk):
+            if rows.shape[0] == 0 or (model is not None and not model.runs(name)):
+                continue
+            what = (f'checksum ({chk.checksum}) mismatch' if name == checksum_name(chk)
+                    else 'counter did not advance by one')
+            out.add(rows[bad], got[bad].astype(float), want[bad].astype(float), SEVERITY_HIGH,
+                    f'{chk.message} {what} [raw]')
     return out.build()

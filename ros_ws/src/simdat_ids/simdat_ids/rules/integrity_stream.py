@@ -9,6 +9,7 @@ from simdat_ids.detection.alerts import RULE_INTEGRITY, SEVERITY_HIGH
 from simdat_ids.detection.frames import EXTENDED_KEY_BIT
 from simdat_ids.detection.profile import IntegrityCheck, Profile
 from simdat_ids.rules.frame_view import FrameView, ScalarSignal
+from simdat_ids.rules.integrity import IntegrityModel, checksum_name, counter_name
 from simdat_ids.rules.periodicity_stream import AlertRow
 from simdat_vehicle.can.e2e import crc8_sae_j1850
 
@@ -47,25 +48,28 @@ def frame_checksum(check: IntegrityCheck, data: bytes, dlc: int) -> int:
 class _Entry:
     __slots__ = ('check', 'checksum', 'counter', 'checksum_detail', 'counter_detail')
 
-    def __init__(self, check: IntegrityCheck) -> None:
+    def __init__(self, check: IntegrityCheck, model: IntegrityModel | None) -> None:
         self.check = check
         self.checksum = None
-        if check.checksum is not None and check.checksum_spec is not None:
+        if (check.checksum is not None and check.checksum_spec is not None
+                and (model is None or model.runs(checksum_name(check)))):
             self.checksum = ScalarSignal(check.checksum_spec.name, check.checksum_spec)
         self.counter = None
-        if check.counter_spec is not None and check.counter_modulo > 1:
+        if (check.counter_spec is not None and check.counter_modulo > 1
+                and (model is None or model.runs(counter_name(check)))):
             self.counter = ScalarSignal(check.counter_spec.name, check.counter_spec)
         self.checksum_detail = f'{check.message} checksum ({check.checksum}) mismatch [raw]'
         self.counter_detail = f'{check.message} counter did not advance by one [raw]'
 
 
 class IntegrityStream:
-    """Checksums and counters per frame of the profile's ``integrity:`` entries."""
+    """Checksums and counters per frame of the profile's ``integrity:`` entries that the model
+    arms (every one without a model)."""
 
-    def __init__(self, profile: Profile) -> None:
+    def __init__(self, profile: Profile, model: IntegrityModel | None = None) -> None:
         self._by_key: dict[int, list[_Entry]] = {}
         for check in profile.integrity:
-            self._by_key.setdefault(check.frame_key, []).append(_Entry(check))
+            self._by_key.setdefault(check.frame_key, []).append(_Entry(check, model))
 
     @property
     def keys(self) -> frozenset[int]:
