@@ -183,3 +183,26 @@ def test_closing_lockup_couples_when_a_shift_carries_the_turbine_past_the_engine
         assert abs(speed_radps - previous) <= step + fall + 1e-9
         state = pt.PowertrainModelState(state.transmission, speed_radps, True, left, bound)
     assert state.base_engine_speed_radps == turbine and state.lockup_slip_bound_radps == 0.0
+
+
+@pytest.mark.parametrize('release', [True, False])
+def test_brake_and_closed_throttle_open_the_lockup_only_with_the_switch(release):
+    """Cruising at 90 km/h in a locked gear: the stop light switch (brake_active) opens the
+    lock-up at the next tick with torque_converter.lockup_release_off_pedal [TOY-ECT], and a
+    closed throttle (coasting) the tick after; without the switch both keep it closed."""
+    vehicle = VEHICLE.model_copy(update={'torque_converter': TC.model_copy(
+        update={'lockup_release_off_pedal': release})})
+    params = pt.make_params(vehicle)
+    speed = 25.0
+    state = pt.initial_state(params, speed)
+    for k in range(200):  # settle on the pedal (steady cruise): lock-up closed
+        state, _ = pt.step(params, state, pt.PowertrainInputs(speed, 0.0, tick=k), DT)
+    assert state.lockup_engaged and state.transmission.gear >= TC.lockup_min_gear
+    braked, _ = pt.step(params, state, pt.PowertrainInputs(speed, -1.0, brake_active=True,
+                                                           tick=200), DT)
+    assert braked.lockup_engaged is not release
+    coast = state
+    for k in range(2):  # off the pedal, no brake: the throttle closes, then lock-up opens
+        coast, out = pt.step(params, coast, pt.PowertrainInputs(speed, -0.5, tick=201 + k), DT)
+    assert out.throttle <= 0.0
+    assert coast.lockup_engaged is not release
