@@ -17,6 +17,7 @@ for that data ID; everything else is a replay, a stale frame or a forgery, and i
 from __future__ import annotations
 
 import enum
+import functools
 import hashlib
 import hmac
 from dataclasses import dataclass
@@ -37,14 +38,20 @@ def aes_cmac(key: bytes, message: bytes) -> bytes:
     return mac.finalize()
 
 
+@functools.lru_cache(maxsize=16)
 def keyed_cmac(key: bytes) -> cmac.CMAC:
     """A keyed AES-128-CMAC template: ``copy()`` it per message (about 6x cheaper than keying
-    a new one each time; the template itself is never updated)."""
+    a new one each time; the template itself is never updated). One per key and process, so
+    the MACs of a tick are memoised across the sender and the receivers (``_cmac``)."""
     return cmac.CMAC(algorithms.AES(key))
 
 
+@functools.lru_cache(maxsize=256)
 def freshness_value(seed: int, tick: int) -> int:
-    """FV(t_k) = first 8 bytes of SHA-256(seed || tick), as a 64-bit unsigned integer."""
+    """FV(t_k) = first 8 bytes of SHA-256(seed || tick), as a 64-bit unsigned integer.
+
+    Memoised (a pure function): the sender and every verifier of one process ask for the same
+    few ticks, and a simulated run runs them all in one process."""
     digest = hashlib.sha256(seed.to_bytes(8, 'big') + tick.to_bytes(8, 'big')).digest()
     return int.from_bytes(digest[:8], 'big')
 
@@ -78,9 +85,17 @@ class SecOcLayout:
 
 
 def _mac(keyed: cmac.CMAC, layout: SecOcLayout, authentic: bytes, fv: int) -> bytes:
+    return _cmac(keyed, layout.data_id.to_bytes(2, 'big') + authentic + fv.to_bytes(8, 'big'))[
+        :layout.mac_bits // 8]
+
+
+@functools.lru_cache(maxsize=256)
+def _cmac(keyed: cmac.CMAC, message: bytes) -> bytes:
+    """AES-CMAC of ``message`` under the keyed template ``keyed`` (memoised per template and
+    message: the sender and the receivers of one process compute the same MACs of a tick)."""
     mac = keyed.copy()
-    mac.update(layout.data_id.to_bytes(2, 'big') + authentic + fv.to_bytes(8, 'big'))
-    return mac.finalize()[:layout.mac_bits // 8]
+    mac.update(message)
+    return mac.finalize()
 
 
 class SecOcSender:
