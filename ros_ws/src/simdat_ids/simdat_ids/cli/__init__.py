@@ -14,6 +14,7 @@ from typing import Any
 from simdat_ids.cli import benchmark as benchmark_cli
 from simdat_ids.cli import crossval as crossval_cli
 from simdat_ids.cli import eval as eval_cli
+from simdat_ids.cli import masquerade as masquerade_cli
 from simdat_ids.cli import road_table as road_table_cli
 from simdat_ids.cli import score as score_cli
 from simdat_ids.cli import sim_eval as sim_eval_cli
@@ -25,16 +26,17 @@ def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
     """Mount `ids` and its subcommands on a parent parser."""
     parser = subparsers.add_parser('ids',
                                    help='attack detection: eval, train, crossval, sim-eval,'
-                                        ' road-table, score, benchmark')
+                                        ' road-table, score, benchmark, masquerade')
     add_commands(parser)
     return parser
 
 
 def add_commands(parser: argparse.ArgumentParser) -> None:
-    """The eval, train, crossval, sim-eval, road-table, score and benchmark subcommands."""
+    """The eval, train, crossval, sim-eval, road-table, score, benchmark and masquerade
+    subcommands."""
     sub = parser.add_subparsers(dest='ids_command', required=True)
     for module in (eval_cli, train_cli, crossval_cli, sim_eval_cli, road_table_cli, score_cli,
-                   benchmark_cli):
+                   benchmark_cli, masquerade_cli):
         module.add_subparser(sub)
 
 

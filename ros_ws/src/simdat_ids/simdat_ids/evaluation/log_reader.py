@@ -233,3 +233,19 @@ def _read_python_can(
         kept = messages
     batch = FrameBatch.from_messages(kept, errors)
     return batch, errors, examples, len(messages), first_ns, interfaces
+
+
+def candump_text(batch: FrameBatch, interface: str = 'can0') -> str:
+    """``batch`` as candump -l text, one line per frame on ``interface`` (microsecond times
+    when every time is a whole microsecond, as candump writes; else nanoseconds, which
+    ``read_log`` reads back exactly)."""
+    times = batch.time_ns.tolist()
+    micro = all(t % 1000 == 0 for t in times)
+    lines = []
+    for t, ident, dlc, row, ext in zip(times, batch.arbitration_id.tolist(), batch.dlc.tolist(),
+                                       batch.data, batch.is_extended.tolist(), strict=True):
+        sec, frac = divmod(t, 1_000_000_000)
+        stamp = f'{sec}.{frac // 1000:06d}' if micro else f'{sec}.{frac:09d}'
+        can_id = f'{ident:08X}' if ext else f'{ident:03X}'
+        lines.append(f'({stamp}) {interface} {can_id}#{bytes(row[:dlc]).hex().upper()}\n')
+    return ''.join(lines)
