@@ -90,19 +90,18 @@ def run(args: argparse.Namespace) -> int:
     frame_id = spec.frame_key & 0x1FFFFFFF
     change = (f'{args.signal} {result.start_value:g} -> {args.value:g}'
               f'{" " + spec.unit if spec.unit else ""} over {args.ramp_s:g} s')
+    interval = [(result.window_ns[0] - first_ns) * 1e-9, (int(hit_ns[-1]) - first_ns) * 1e-9]
     entry = {
         'path': out.name,
         'description': f'masquerade by simdat ids masquerade: {change}, from '
                        f'{Path(args.log).name}',
         'injection_id': f'0x{frame_id:x}',
         'injection_data_str': 'X' * 16,   # every frame of the message in the window
-        'injection_interval': [(result.window_ns[0] - first_ns) * 1e-9,
-                               (int(hit_ns[-1]) - first_ns) * 1e-9],
+        'injection_interval': interval,
         'modified': True,
     }
     write_text_atomic(labels, json.dumps({'test': {out.stem: entry}}, indent=1, sort_keys=True)
                       + '\n')
-    interval = entry['injection_interval']
     print(f'masquerade: {change}, {int(result.hit.sum())} frames of 0x{frame_id:X} in '
           f'{interval[0]:.3f}..{interval[1]:.3f} s')
     print(f'wrote {out} ({len(result.batch)} frames) and {labels}; score it with: simdat ids '
