@@ -1,6 +1,11 @@
 """Range: signal bounds (DBC/profile and training min/max with margin), DLC per id, and
 alive-counter continuity (a counter field must advance by its learned step).
 
+Training bounds a named signal only when its layout declares states (an integer without unit,
+scale or offset) and training saw at most MAX_ENUMERATED_VALUES values of it: a speed, a pedal
+or an engine speed keeps only its DBC range, since a drive parked during training would
+otherwise be flagged for every frame it drives.
+
 Without a DBC (``auto_byte_fields``) every byte of every id is a field and every byte and
 nibble is a counter candidate, which is how spoofs that copy a frame but repeat its counter
 are told apart from the genuine frame they shadow.
@@ -42,7 +47,7 @@ from simdat_ids.detection.alerts import (
     AlertColumns,
 )
 from simdat_ids.detection.profile import Profile
-from simdat_ids.detection.signals import decode, decode_raw
+from simdat_ids.detection.signals import SignalSpec, decode, decode_raw
 from simdat_ids.rules.features import Features, codes
 from simdat_ids.rules.periodicity import PeriodicityModel
 
@@ -52,6 +57,14 @@ COUNTER_CONSISTENCY = 0.995
 # Trained bounds only for enumerated fields (states, flags): a continuous field's training
 # range reflects the manoeuvres of the training drive, not the field's limits.
 MAX_ENUMERATED_VALUES = 16
+
+
+def declared_states(spec: SignalSpec) -> bool:
+    """Whether a signal's layout declares states (an integer without unit, scale or offset:
+    gears, modes, flags): only then do its training values bound it. A signal with a unit or
+    a scale is a physical quantity; the few values a training drive gave it (a car parked at
+    the start: speed 0, pedal 0) say nothing of its range."""
+    return spec.scale == 1.0 and spec.offset == 0.0 and not spec.unit
 
 
 @dataclass(frozen=True, eq=False)
@@ -228,7 +241,7 @@ def calibrate(feat: Features, profile: Profile, byte_states: bool | None = None,
         rows, values = decode(batch, spec)
         if rows.shape[0] == 0:
             continue
-        if np.unique(values).shape[0] <= MAX_ENUMERATED_VALUES:
+        if declared_states(spec) and np.unique(values).shape[0] <= MAX_ENUMERATED_VALUES:
             lo, hi = float(values.min()), float(values.max())
             margin = profile.margin_fraction * (hi - lo) + abs(spec.scale)
             s_low[i], s_high[i] = lo - margin, hi + margin
