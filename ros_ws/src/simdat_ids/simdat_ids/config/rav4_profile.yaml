@@ -14,7 +14,8 @@
 # [TMC-EN] Toyota 2AR-FE engine specification (zatonevkredit.ru/repair_manuals/raw_content/
 #          AWJF21_RU9h2CeTmeP8J): 133 kW at 6000 rpm, 231 Nm at 4100 rpm.
 # [LTN]    Toyota's XA40 specification table in L. Weitzman, "Road beat: Toyota's RAV4 is all
-#          grown up", Lake Tahoe News, Feb 2015: tyres P225/65R17 (LE, XLE), P235/55R18 (Ltd).
+#          grown up", Lake Tahoe News, Feb 2015: tyres P225/65R17 (LE, XLE), P235/55R18 (Ltd);
+#          wheelbase 104.7 in, track (f/r) 61.4/61.4 in, turning circle 36.7 ft.
 # [TM]     US Army TM 9-8000 "Principles of Automotive Vehicles", fig. 21-19 text: lock-up
 #          "usually designed to operate in high gear at speeds over 35 mph (56 km/h)".
 # [OP]     openpilot's Toyota CarState message rates: ENGINE_RPM 42 Hz, WHEEL_SPEEDS 80 Hz,
@@ -118,10 +119,18 @@ kinematic:
       # The box shifts by itself only in D [DBC VAL_ 956 GEAR 0 "D"]; in S (sequential) the
       # driver may move down at will, so no cause is needed there.
       auto_mode: {signal: GEAR_PACKET.GEAR, values: [0], max_age_s: 2.5}
+  # The four wheels part in a turn: each runs at yaw rate x its path radius. At the turning
+  # circle (36.7 ft, the outer front wheel) with wheelbase 104.7 in and track 61.4 in [LTN],
+  # outer front 5.59 m against inner rear 3.36 m: 2.23 m of radius apart. At the tyres'
+  # friction limit (0.9 g, dry asphalt [est]) the yaw rate there is sqrt(0.9 g / 4.3 m, the
+  # path radius of the centre of mass) = 1.43 rad/s: 3.2 m/s of spread a benign car can
+  # show. A drive that trained on the straight never sees it, so the fitted tolerance never
+  # goes below it (a spread check without yaw rate cannot be tighter on roads; on ROAD's
+  # dynamometer it can).
   consistency_groups:
     - {name: wheel_speeds, signals: [WHEEL_SPEEDS.WHEEL_SPEED_FL, WHEEL_SPEEDS.WHEEL_SPEED_FR,
                                      WHEEL_SPEEDS.WHEEL_SPEED_RL, WHEEL_SPEEDS.WHEEL_SPEED_RR],
-       max_age_s: 0.05}
+       max_age_s: 0.05, min_tolerance: 3.2}
 # Toyota's additive checksum on every message of this DBC that has a CHECKSUM byte [DBC].
 # Training arms each check (rules/integrity.py): one that fails on more than 1 % of the
 # benign training frames of its message does not hold on that car: disarmed, with a warning.
