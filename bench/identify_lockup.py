@@ -7,7 +7,8 @@ that keeps lock-up on the overrun (false, the simulator before session 7). Each 
 exported to candump and identified with the Toyota DBC and the preset's tyre radius, once as
 shipped and once with the rejection switched off (``_released`` drops nothing: the fit of
 session 6 in its coast handling). Prints per case the overall ratios against the preset's,
-the released coast samples and the overrun slip.
+the released coast samples, the overrun slip and the fit's CPU time (the rejection's drive-only
+mixture fit is most of the difference).
 
 Run: bash -c '. tools/env.sh && python bench/identify_lockup.py'
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -55,15 +57,18 @@ def _log(where: Path, release: bool) -> Path:
     return log
 
 
-def _fit(log: Path, reject: bool) -> DrivetrainFit:
+def _fit(log: Path, reject: bool) -> tuple[DrivetrainFit, float]:
+    """The drivetrain fit of ``log``, and its CPU time [s]."""
     batch, _ = read_log(str(log))
     roles = roles_from_dbc(VEHICLE / 'dbc/toyota_new_mc_pt.dbc')
     kept = drivetrain._released
     if not reject:
         drivetrain._released = lambda xs, coast: (np.zeros(xs.shape[0], bool), np.zeros(0))
     try:
-        return identify_drivetrain(batch, roles, None, PRESET.body.tyre_rolling_radius_m,
-                                   'the preset')
+        start = time.process_time()
+        fit = identify_drivetrain(batch, roles, None, PRESET.body.tyre_rolling_radius_m,
+                                  'the preset')
+        return fit, time.process_time() - start
     finally:
         drivetrain._released = kept
 
@@ -79,7 +84,7 @@ def main() -> int:
             where.mkdir()
             log = _log(where, release)
             for reject in (False, True):
-                fit = _fit(log, reject)
+                fit, cpu_s = _fit(log, reject)
                 gears = ', '.join(
                     f'{g.overall_ratio.value:.4f}{"" if g.locked else "*"}' for g in fit.gears)
                 errors = ', '.join(f'{g.overall_ratio.value / t - 1.0:+.2%}'
@@ -88,7 +93,7 @@ def main() -> int:
                 print(f'simulator release {release!s:5} | fit rejection {reject!s:5} | '
                       f'{len(fit.gears)} gears: {gears} (* slip only)\n    against the preset,'
                       f' gear by gear: {errors}; released samples {fit.released_samples} of '
-                      f'{fit.coast_samples} coast, overrun slip {slip:.2%}')
+                      f'{fit.coast_samples} coast, overrun slip {slip:.2%}; fit {cpu_s:.2f} s CPU')
     return 0
 
 
