@@ -63,7 +63,7 @@ def _fit(log: Path, reject: bool) -> tuple[DrivetrainFit, float]:
     roles = roles_from_dbc(VEHICLE / 'dbc/toyota_new_mc_pt.dbc')
     kept = drivetrain._released
     if not reject:
-        drivetrain._released = lambda xs, coast: (np.zeros(xs.shape[0], bool), np.zeros(0))
+        drivetrain._released = lambda xs, coast: (np.zeros(xs.shape[0], bool), np.zeros(0), 0)
     try:
         start = time.process_time()
         fit = identify_drivetrain(batch, roles, None, PRESET.body.tyre_rolling_radius_m,

@@ -101,9 +101,13 @@ def test_gear_ratios_within_one_percent(drive: tuple[str, Path, Path], tmp_path:
         coast_ratio = load_preset(preset).torque_converter.coast_speed_ratio
         assert dt['released_samples'] > 100
         assert 0.0 < dt['overrun_slip']['value'] <= 1.0 - coast_ratio + 0.01
+        assert dt['lockup_released_off_pedal'] is True
+        written = yaml.safe_load((tmp_path / 'preset.yaml').read_text(encoding='utf-8'))
+        assert written['torque_converter']['lockup_release_off_pedal'] is True
     else:
         assert all(g['locked'] for g in gears)
         assert dt['released_samples'] < 100
+        assert dt['lockup_released_off_pedal'] is False  # the clutch holds on the overrun
 
 
 def test_without_pedal_and_brake_signals(drive: tuple[str, Path, Path], tmp_path: Path,
@@ -199,3 +203,31 @@ def test_identified_release_keeps_a_coasting_rav4_quiet(
     print(f'\nidentified RAV4 profile on rav4_coast.yaml after 30 s: {counts[0]} kinematic '
           f'alerts with the identified release, {counts[1]} without')
     assert counts[0] == 0 and counts[1] > 10
+
+
+def test_a_rav4_that_holds_lockup_on_the_overrun_is_told_apart(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The same RAV4 drive with a preset copy that keeps lock-up on the overrun
+    (lockup_release_off_pedal: false): the coast samples stay on the gear lines, so identify
+    says so, writes that into the preset and names no release in the profile."""
+    preset = yaml.safe_load((VEHICLE / 'config/rav4_2018.yaml').read_text(encoding='utf-8'))
+    preset['torque_converter']['lockup_release_off_pedal'] = False
+    (tmp_path / 'rav4_held.yaml').write_text(yaml.safe_dump(preset), encoding='utf-8')
+    scenario = yaml.safe_load((VEHICLE / 'config/rav4_scenario.yaml').read_text(
+        encoding='utf-8'))
+    scenario['vehicle'] = str(tmp_path / 'rav4_held.yaml')
+    (tmp_path / 'scenario.yaml').write_text(yaml.safe_dump(scenario), encoding='utf-8')
+    assert cli.main(['run', '--scenario', str(tmp_path / 'scenario.yaml'), '--mode',
+                     'inprocess', '--seed', '3', '--clients', 'brake,bus,powertrain,sensor',
+                     '--out', str(tmp_path / 'run'), '--quiet']) == 0
+    assert cli.main(['export', str(tmp_path / 'run'), '--out', str(tmp_path / 'drive.log')]) == 0
+    result = _identify(tmp_path / 'drive.log', VEHICLE / 'dbc/toyota_new_mc_pt.dbc',
+                       'rav4_2018_2.5', tmp_path, capsys)
+    dt = result['drivetrain']
+    print(f'\nRAV4 holding lock-up: released {dt["released_samples"]}, held '
+          f'{dt["held_samples"]} of {dt["coast_samples"]} coast samples')
+    assert dt['lockup_released_off_pedal'] is False and not dt['release_signals']
+    written = yaml.safe_load((tmp_path / 'preset.yaml').read_text(encoding='utf-8'))
+    assert written['torque_converter']['lockup_release_off_pedal'] is False
+    profile = yaml.safe_load((tmp_path / 'profile.yaml').read_text(encoding='utf-8'))
+    assert 'release' not in (profile['kinematic']['engine'].get('converter') or {})

@@ -163,6 +163,11 @@ class DrivetrainFit:
     released_samples: int = 0
     """Coast samples below a coupled line by more than its residual: lock-up released off
     the pedal; dropped before the line fit."""
+    held_samples: int = 0
+    """Coast samples on a coupled line (the lock-up held on the overrun)."""
+    lockup_released_off_pedal: bool | None = None
+    """The lock-up opens off the pedal: more released than held coast samples, with at least
+    MIN_LINE_SAMPLES of the larger kind; None: too few to tell."""
     overrun_slip: Fitted | None = None
     """Median slip 1 - engine / line speed of the released samples; None with fewer than
     MIN_LINE_SAMPLES of them."""
@@ -229,7 +234,7 @@ def identify_drivetrain(batch: FrameBatch, roles: Roles, train_end_ns: int | Non
     steady[:-1] &= step < STEADY_STEP
     xs, ts = x[steady], t[steady]
     coast, coast_source, coast_bits = _coast(batch, roles, wheels, ts)
-    released, slip_values = _released(xs, coast)
+    released, slip_values, held = _released(xs, coast)
     keep = ~released
     steady_idx = np.nonzero(steady)[0][keep]
     xs, ts = xs[keep], ts[keep]
@@ -248,9 +253,14 @@ def identify_drivetrain(batch: FrameBatch, roles: Roles, train_end_ns: int | Non
                          f'{OVERRUN_BAND_SD:g} robust sd and {STEADY_STEP:.0%}', '1')
 
     def done(fit: DrivetrainFit) -> DrivetrainFit:
+        n = int(released.sum())
+        verdict = None  # too few coast samples at a coupled line either way to tell
+        if max(n, held) >= MIN_LINE_SAMPLES:
+            verdict = n > held
         return replace(fit, coast_source=coast_source, coast_samples=int(coast.sum()),
-                       released_samples=int(released.sum()), overrun_slip=overrun,
-                       release_signals=coast_bits if overrun is not None else ())
+                       released_samples=n, held_samples=held, overrun_slip=overrun,
+                       lockup_released_off_pedal=verdict,
+                       release_signals=coast_bits if verdict else ())
 
     fit, table = select_mixture(xs, MAX_COMPONENTS, MIN_SD, BIN_WIDTH)
     if fit is None:
@@ -482,19 +492,20 @@ def _has(batch: FrameBatch, roles: Roles, name: str) -> bool:
     return len(series(batch, roles.signals[name], name)) > 0
 
 
-def _released(xs: np.ndarray, coast: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _released(xs: np.ndarray, coast: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """Coast samples (log ratio ``xs``) whose engine ran below a coupled line by more than its
     residual and by less than MAX_OVERRUN_SLIP, on no other line: the lock-up released off
     the pedal. The coupled lines are the narrow ones of a fit on the drive samples alone
     (slip modes give no line: below them the converter is open anyway, and the pair logic
-    uses those samples). Returns the mask over ``xs`` and those samples' slip."""
+    uses those samples). Returns the mask over ``xs``, those samples' slip, and how many coast
+    samples stayed on a coupled line (lock-up held on the overrun)."""
     none = np.zeros(xs.shape[0], bool)
     drive = ~coast
     if not coast.any() or drive.sum() < MIN_LINE_SAMPLES:
-        return none, np.zeros(0)
+        return none, np.zeros(0), 0
     fit, _ = select_mixture(xs[drive], MAX_COMPONENTS, MIN_SD, BIN_WIDTH)
     if fit is None:
-        return none, np.zeros(0)
+        return none, np.zeros(0), 0
     xd = xs[drive]
     lines, members = _lines(fit, xd, np.zeros(xd.shape[0], np.int64), None, None, 0)
     coupled = []
@@ -505,7 +516,7 @@ def _released(xs: np.ndarray, coast: np.ndarray) -> tuple[np.ndarray, np.ndarray
         sd = 1.4826 * float(np.median(np.abs(xd[m] - centre)))
         coupled.append((centre, max(STEADY_STEP, OVERRUN_BAND_SD * sd)))
     if not coupled:
-        return none, np.zeros(0)
+        return none, np.zeros(0), 0
     centres = np.array([c for c, _ in coupled])
     bands = np.array([b for _, b in coupled])
     gap = centres[None, :] - xs[:, None]  # > 0: the sample runs below the line
@@ -514,7 +525,7 @@ def _released(xs: np.ndarray, coast: np.ndarray) -> tuple[np.ndarray, np.ndarray
     released = coast & ~on_any & below.any(axis=1)
     # The slip against the nearest coupled line above the sample.
     nearest = np.where(below, gap, np.inf).min(axis=1)
-    return released, 1.0 - np.exp(-nearest[released])
+    return released, 1.0 - np.exp(-nearest[released]), int((coast & on_any).sum())
 
 
 def _gear_at(batch: FrameBatch, roles: Roles, ts: np.ndarray) -> np.ndarray | None:

@@ -56,11 +56,13 @@ def provenance(ident: Identification, log_name: str, log_sha256: str) -> dict[st
                        ('max_engine_speed_seen_rpm', dt.max_speed_rpm)):
             if f is not None:
                 out[key] = f.text()
-        if dt.overrun_slip is not None:
+        if dt.lockup_released_off_pedal is not None:
+            slip = dt.overrun_slip.text() if dt.overrun_slip is not None else 'not fitted'
             out['converter_release'] = (
-                f'{dt.released_samples} of {dt.coast_samples} coast samples ({dt.coast_source})'
-                f' below a coupled line; overrun slip {dt.overrun_slip.text()}; release '
-                f'signals: {", ".join(dt.release_signals) or "none on/off"}')
+                f'{dt.lockup_released_off_pedal}: {dt.released_samples} of {dt.coast_samples} '
+                f'coast samples ({dt.coast_source}) below a coupled line, {dt.held_samples} on '
+                f'one; overrun slip {slip}; release signals: '
+                f'{", ".join(dt.release_signals) or "none"}')
     if dt.tyre_scale:
         for name, f in dt.tyre_scale.items():
             out[f'tyre_scale {name}'] = f.text()

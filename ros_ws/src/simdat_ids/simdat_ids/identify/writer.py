@@ -235,6 +235,11 @@ def preset_document(base: dict[str, Any], base_name: str, fit: DrivetrainFit,
             notes.append(f'torque_converter: lock-up from gear {min(locked)} above '
                          f'{on_kmh} km/h (slip modes up to {fit.slip_below_speed_mps.text()});'
                          ' off speed 0.8 x on (not identified)')
+    if tc is not None and fit.lockup_released_off_pedal is not None:
+        tc['lockup_release_off_pedal'] = fit.lockup_released_off_pedal
+        notes.append(f'torque_converter.lockup_release_off_pedal: '
+                     f'{fit.lockup_released_off_pedal} ({fit.released_samples} coast samples '
+                     f'below a coupled line, {fit.held_samples} on one)')
     messages = (doc.get('can') or {}).get('messages') or {}
     for name, entry in messages.items():
         if name in message_periods_ms:
