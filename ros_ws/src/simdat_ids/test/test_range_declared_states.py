@@ -1,6 +1,7 @@
-"""Trained signal ranges bound declared states only (range_rule.declared_states): a drive
-whose training part is parked (speed 0) is not flagged for driving off, while a gear selector
-that leaves the states training saw still is."""
+"""Trained signal ranges bound declared states only (range_rule.declared_states), and span
+the states the DBC names: a drive whose training part is parked (speed 0, selector in P) is
+not flagged for driving off in R, while a selector value neither training nor the DBC's value
+table knows still is."""
 
 from __future__ import annotations
 
@@ -39,8 +40,11 @@ def test_physical_quantities_are_not_bounded_by_training() -> None:
         return FrameBatch.from_arrays(times, ids, payloads)
 
     model = calibrate(frames(0, 300, 0.0, 32), profile)   # parked: speed 0, selector in P
-    alerts = Detector(profile, model).detect(frames(300 * PERIOD_NS, 100, 50.0, 16))
-    details = {a.detail for a in alerts}
+    assert gear.states == (0.0, 1.0, 8.0, 16.0, 32.0)     # VAL_ 956 GEAR: D S N R P
+    after = 300 * PERIOD_NS
+    details = {a.detail for a in Detector(profile, model).detect(frames(after, 100, 50.0, 16))}
     assert 'SPEED.SPEED outside trained range' not in details
-    assert 'GEAR_PACKET.GEAR outside trained range' in details   # R after only P in training
+    assert 'GEAR_PACKET.GEAR outside trained range' not in details   # R: a state of the DBC
     assert np.isnan(model.range.signal_low[model.range.signal_names.index('SPEED.SPEED')])
+    details = {a.detail for a in Detector(profile, model).detect(frames(after, 100, 50.0, 50))}
+    assert 'GEAR_PACKET.GEAR outside trained range' in details       # 50: no state of either

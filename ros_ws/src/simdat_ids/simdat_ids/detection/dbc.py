@@ -145,4 +145,6 @@ def _spec(name: str, key: int, sig: Any) -> SignalSpec:
         minimum=None if sig.minimum is None else float(sig.minimum),
         maximum=None if sig.maximum is None else float(sig.maximum),
         unit=sig.unit or '',
+        states=tuple(sorted(float(raw) * float(sig.scale) + float(sig.offset)
+                            for raw in (sig.choices or {}))),
     )

@@ -27,7 +27,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -266,9 +266,7 @@ def _load(dbc_path: Path, where: str) -> DbcSignals:
 
 
 def _renamed(spec: SignalSpec, name: str) -> SignalSpec:
-    return SignalSpec(name, spec.frame_key, spec.start_bit, spec.length, spec.big_endian,
-                      spec.signed, spec.scale, spec.offset, spec.minimum, spec.maximum,
-                      spec.unit)
+    return replace(spec, name=name)
 
 
 def _require_signal(name: str, signals: dict[str, SignalSpec], where: str) -> None:

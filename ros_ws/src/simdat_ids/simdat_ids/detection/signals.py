@@ -39,6 +39,7 @@ class SignalSpec:
     minimum: float | None
     maximum: float | None
     unit: str
+    states: tuple[float, ...] = ()  # the values the DBC's value table names (VAL_), sorted
 
     @property
     def si_factor(self) -> float:

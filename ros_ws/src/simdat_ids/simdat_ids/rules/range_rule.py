@@ -4,7 +4,8 @@ alive-counter continuity (a counter field must advance by its learned step).
 Training bounds a named signal only when its layout declares states (an integer without unit,
 scale or offset) and training saw at most MAX_ENUMERATED_VALUES values of it: a speed, a pedal
 or an engine speed keeps only its DBC range, since a drive parked during training would
-otherwise be flagged for every frame it drives.
+otherwise be flagged for every frame it drives. The bound spans the states the DBC's value
+table names too (P, R, N, D of a selector), seen in training or not.
 
 Without a DBC (``auto_byte_fields``) every byte of every id is a field and every byte and
 nibble is a counter candidate, which is how spoofs that copy a frame but repeat its counter
@@ -242,7 +243,10 @@ def calibrate(feat: Features, profile: Profile, byte_states: bool | None = None,
         if rows.shape[0] == 0:
             continue
         if declared_states(spec) and np.unique(values).shape[0] <= MAX_ENUMERATED_VALUES:
-            lo, hi = float(values.min()), float(values.max())
+            # The states the DBC names are legitimate whether training saw them or not (a
+            # drive that starts in P and trains there, then selects D).
+            lo = min([float(values.min()), *spec.states])
+            hi = max([float(values.max()), *spec.states])
             margin = profile.margin_fraction * (hi - lo) + abs(spec.scale)
             s_low[i], s_high[i] = lo - margin, hi + margin
         prev = feat.prev[rows]
