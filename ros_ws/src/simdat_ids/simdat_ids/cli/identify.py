@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from simdat_ids.cli.errors import add_debug_alias
+from simdat_ids.cli.log_options import add_channel
 from simdat_ids.errors import InputError
 from simdat_ids.evaluation.log_reader import read_log
 from simdat_ids.evaluation.scoring import road_attack
@@ -59,6 +60,7 @@ def add_subparser(subparsers: Any) -> argparse.ArgumentParser:
                         help='skip the network identification (periods, counters, ...)')
     parser.add_argument('--json', action='store_true',
                         help='print the identification as one JSON document')
+    add_channel(parser)
     add_debug_alias(parser)
     parser.set_defaults(handler=run)
     return parser
@@ -89,7 +91,7 @@ def identify_log(args: argparse.Namespace) -> tuple[Identification, Any, Any, in
                          f'{args.train_until}')
     roles = roles_from_dbc(Path(args.dbc)) if args.dbc else roles_from_skeleton(
         Path(args.profile))
-    batch, report = read_log(args.log)
+    batch, report = read_log(args.log, args.channel)
     if len(batch) == 0:
         raise InputError(f'{args.log}: no frames to identify on')
     until = args.train_until
