@@ -9,7 +9,10 @@ per-phase tick cost and the CPU time of every process, for the graph in separate
 (SIMDAT_EXECUTOR=single) instead of simdat_vehicle/ros/lean_executor.py's LeanExecutor.
 'awake' is the idle lockstep graph with the supervisor's ``cpu_wake_latency_us:=0`` (idle CPUs
 poll instead of halting while the run lasts: run/cpu_wake.py; needs root, else the row is the
-idle one and the supervisor's log says so); an older tree is not asked for it.
+idle one and the supervisor's log says so); an older tree is not asked for it. 'nice' and
+'stress_nice' run every node at niceness -10 (``simdat run --nice -10``: the graph is served
+before the host's other work, stress-ng's included; needs root, else the graph's log says so).
+
 
 ``--tree DIR`` also runs this script against another built checkout (its tools/env.sh, its
 packages, its tests/scenarios/<same file name>) in a subprocess first, so an old tree and this
@@ -61,16 +64,23 @@ from simdat_vehicle.scenario.config import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / 'tests' / 'scenarios' / 'short_kinematic.yaml'
-CONFIGURATIONS = ('inprocess', 'lockstep', 'awake', 'stress', 'stock', 'events')
+CONFIGURATIONS = ('inprocess', 'lockstep', 'awake', 'nice', 'stress', 'stress_nice', 'stock',
+                  'events')
 LABELS = {'inprocess': 'inprocess (no DDS)', 'lockstep': 'lockstep, idle',
           'awake': 'lockstep, idle, CPUs polling',
+          'nice': 'lockstep, idle, nodes at nice -10',
           'stress': 'lockstep, stress-ng --cpu 2',
+          'stress_nice': 'lockstep, stress-ng --cpu 2, nodes at nice -10',
           'stock': 'lockstep, rclpy executor',
           'events': 'lockstep, EventsExecutor clients'}
 # What each lockstep configuration sets in the nodes' environment (lean_executor.py).
 EXECUTOR_ENV = {'stock': {'SIMDAT_EXECUTOR': 'single'},
                 'events': {'SIMDAT_EXECUTOR': 'events'}}
 SUPERVISOR_PARAMS = {'awake': {'cpu_wake_latency_us': 0}}
+NICE = {'nice': -10, 'stress_nice': -10}
+"""Niceness of every node process (``simdat run --nice``; needs root, else the row runs at
+the inherited priority and the graph's log says so)."""
+STRESSED = ('stress', 'stress_nice')
 OLD_TREE_CONFIGURATIONS = ('inprocess', 'lockstep', 'stress', 'events')
 """What a tree older than the lean executor knows; other configurations are not asked of it."""
 _CLK_TCK = os.sysconf('SC_CLK_TCK')
@@ -142,11 +152,13 @@ def measure(config: RunConfig, *, domain_id: int = 211,
 
 
 def lockstep(config: RunConfig, domain_id: int, env: dict[str, str],
-             supervisor_params: dict[str, Any] | None = None) -> dict[str, Any] | None:
+             supervisor_params: dict[str, Any] | None = None,
+             nice: int | None = None) -> dict[str, Any] | None:
     """One lockstep run: its summary plus 'cpu_ms_per_tick', or None if it aborted on a stall."""
     sampler = _CpuSampler()
+    extra = {'nice': nice} if nice is not None else {}   # an older tree's runner has no nice
     with LockstepGraph(config, domain_id=domain_id, env=env, log=sampler.log,
-                       supervisor_params=supervisor_params or {}) as graph:
+                       supervisor_params=supervisor_params or {}, **extra) as graph:
         sampler.graph = graph
         graph.start_clients()
         graph.start_supervisor()
@@ -214,8 +226,9 @@ def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, 
     """Measure one scenario in each configuration and return the figures as a dict.
 
     ``configurations``: any of 'inprocess', 'lockstep' (idle), 'awake' (idle, the
-    supervisor holding cpu_wake_latency_us:=0), 'stress' (lockstep under
-    ``stress-ng --cpu 2``, skipped if stress-ng is missing), 'stock' (lockstep with rclpy's
+    supervisor holding cpu_wake_latency_us:=0), 'nice' (idle, every node at niceness -10),
+    'stress' (lockstep under ``stress-ng --cpu 2``, skipped if stress-ng is missing),
+    'stress_nice' (the same, every node at niceness -10), 'stock' (lockstep with rclpy's
     SingleThreadedExecutor in every node instead of LeanExecutor: SIMDAT_EXECUTOR=single),
     'events' (lockstep with rclpy's EventsExecutor in the clients; it has been seen to
     stall, so it aborts after 15 s).
@@ -250,13 +263,14 @@ def measure_configurations(scenario: Path = SCENARIO, duration_s: float = 10.0, 
                 if configuration == 'inprocess':
                     runs.append(_inprocess(config))
                     continue
-                stress = _stress() if configuration == 'stress' else None
-                if configuration == 'stress' and stress is None:
+                stress = _stress() if configuration in STRESSED else None
+                if configuration in STRESSED and stress is None:
                     break
                 env = EXECUTOR_ENV.get(configuration, {})
                 try:
                     summary = lockstep(config, next_domain, env,
-                                       SUPERVISOR_PARAMS.get(configuration))
+                                       SUPERVISOR_PARAMS.get(configuration),
+                                       NICE.get(configuration))
                 finally:
                     next_domain += 1
                     if stress is not None:

@@ -77,6 +77,10 @@ def add_subparser(subparsers: Any) -> None:
                         help='lockstep: while the run lasts, CPUs wake within US microseconds '
                         '(PM QoS via /dev/cpu_dma_latency, needs root; 0: idle CPUs poll, the '
                         'fastest wake-ups on a VM; default: leave the system as it is)')
+    parser.add_argument('--nice', type=int, default=None, metavar='N',
+                        help='lockstep: run every node at niceness N (-20..19; below 0 the graph '
+                        'is served before other work of the host, needs root or CAP_SYS_NICE; '
+                        'wall time only, the recording is the same)')
     parser.add_argument('--sign-key', type=Path, default=None, metavar='KEY.pem',
                         help='sign the manifest with this Ed25519 private key (PEM)')
     parser.add_argument('--report', nargs='?', const='', default=None, metavar='FILE',
@@ -149,7 +153,8 @@ def run_inprocess(config: RunConfig) -> dict[str, Any]:
 
 
 def run_lockstep(config: RunConfig, domain_id: int, quiet: bool,
-                 cpu_wake_latency_us: int = NOT_REQUESTED) -> dict[str, Any]:
+                 cpu_wake_latency_us: int = NOT_REQUESTED,
+                 nice: int | None = None) -> dict[str, Any]:
     """Run the graph, one process per node, on ROS_DOMAIN_ID domain_id; returns the run summary."""
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
@@ -167,7 +172,7 @@ def run_lockstep(config: RunConfig, domain_id: int, quiet: bool,
         wake = ({} if cpu_wake_latency_us == NOT_REQUESTED
                 else {'cpu_wake_latency_us': cpu_wake_latency_us})
         with LockstepGraph(config, domain_id=domain_id, log=None if quiet else log,
-                           supervisor_params=wake) as graph:
+                           supervisor_params=wake, nice=nice) as graph:
             graph.start_clients()
             graph.start_supervisor()
             try:
@@ -231,6 +236,11 @@ def run(args: argparse.Namespace) -> int:
     if not NOT_REQUESTED <= args.cpu_wake_latency_us <= 2 ** 31 - 1:
         raise ConfigError(f'--cpu-wake-latency-us: {args.cpu_wake_latency_us} is not in '
                           '[-1, 2147483647]')
+    if args.nice is not None and not -20 <= args.nice <= 19:
+        raise ConfigError(f'--nice: {args.nice} is not in [-20, 19]')
+    if args.nice is not None and config.mode == 'inprocess':
+        raise ConfigError('--nice: lockstep and async graphs only; run an in-process run '
+                          'under your shell\'s nice')
     if args.sign_key is not None:
         load_signing_key(args.sign_key)   # a bad key fails now, not after the run
     if config.mode == 'inprocess':
@@ -240,7 +250,8 @@ def run(args: argparse.Namespace) -> int:
         gc.collect()
     else:
         domain_id = args.domain_id if args.domain_id is not None else default_domain_id()
-        summary = run_lockstep(config, domain_id, args.quiet, args.cpu_wake_latency_us)
+        summary = run_lockstep(config, domain_id, args.quiet, args.cpu_wake_latency_us,
+                               args.nice)
     if args.sign_key is not None:
         key_id = sign_manifest(Path(summary['run_dir']), args.sign_key)
         print(f'signed:     ed25519 key sha256 {key_id}')

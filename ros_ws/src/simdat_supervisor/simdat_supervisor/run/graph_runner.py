@@ -112,9 +112,13 @@ class LockstepGraph:
     env: Mapping[str, str] = field(default_factory=dict)
     supervisor_params: Mapping[str, Any] = field(default_factory=dict)
     run_end_grace_s: float = _RUN_END_GRACE_S   # after a client's clean exit on run end
+    # Scheduling niceness of every node process (None: inherited). Below 0 the graph is served
+    # before other work of the host; that needs CAP_SYS_NICE, else one log line says so.
+    nice: int | None = None
     _procs: dict[str, _Process] = field(default_factory=dict)
     _summary: dict[str, Any] | None = None
     _signalled: set[str] = field(default_factory=set)
+    _renice_refused: bool = False
     _shm_before: set[str] | None = None
 
     def __enter__(self) -> LockstepGraph:
@@ -145,6 +149,21 @@ class LockstepGraph:
         reader = threading.Thread(target=self._pump, args=(name, popen), daemon=True)
         self._procs[name] = _Process(name, popen, reader)
         reader.start()
+        if self.nice is not None:
+            self._renice(name, popen.pid)
+
+    def _renice(self, name: str, pid: int) -> None:
+        """Set the node's niceness (wall time only: the recording never depends on it)."""
+        assert self.nice is not None
+        try:
+            os.setpriority(os.PRIO_PROCESS, pid, self.nice)
+        except PermissionError:
+            if self.log is not None and not self._renice_refused:
+                self.log(f'[runner] nice {self.nice}: not permitted (needs root or '
+                         'CAP_SYS_NICE); the graph runs at the inherited priority')
+            self._renice_refused = True
+        except ProcessLookupError:
+            pass   # the node already exited; its exit code says why
 
     def _pump(self, name: str, popen: subprocess.Popen[str]) -> None:
         assert popen.stdout is not None
