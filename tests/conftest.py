@@ -1,4 +1,4 @@
-"""Fixtures for the cross-package graph tests: isolated ROS domains, no leftovers."""
+"""Fixtures for the cross-package tests: isolated ROS domains, no leftovers, shared runs."""
 
 from __future__ import annotations
 
@@ -42,3 +42,17 @@ def no_leftovers() -> Iterator[None]:
     if os.environ.get('SIMDAT_STRICT_SHM') == '1':
         new = sorted(_shm_segments() - before)
         assert not new, f'shared-memory segments left behind: {new}'
+
+
+@pytest.fixture(scope='session')
+def rav4_coast_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """tests/scenarios/rav4_coast.yaml (seed 3, in process, no IDS): the run folder of the
+    simulated RAV4 that cruises, then coasts 23 s above its lock-up speed (recorded once)."""
+    from simdat_supervisor import cli
+
+    out = tmp_path_factory.mktemp('rav4_coast') / 'run'
+    scenario = Path(__file__).resolve().parent / 'scenarios' / 'rav4_coast.yaml'
+    assert cli.main(['run', '--scenario', str(scenario), '--mode', 'inprocess', '--seed', '3',
+                     '--clients', 'brake,bus,powertrain,sensor', '--out', str(out),
+                     '--quiet']) == 0
+    return out

@@ -165,7 +165,7 @@ def test_written_files_load_and_are_reproducible(drive: tuple[str, Path, Path],
 
 
 def test_identified_release_keeps_a_coasting_rav4_quiet(
-        drive: tuple[str, Path, Path], tmp_path: Path, tmp_path_factory: pytest.TempPathFactory,
+        drive: tuple[str, Path, Path], tmp_path: Path, rav4_coast_run: Path,
         capsys: pytest.CaptureFixture[str]) -> None:
     """Where the log shows the lock-up released off the pedal, the written profile names the
     on/off signals that told it as its converter release. The RAV4 profile identified on the
@@ -183,11 +183,7 @@ def test_identified_release_keeps_a_coasting_rav4_quiet(
     assert [r['signal'] for r in release] == ['BRAKE_MODULE.BRAKE_PRESSED',
                                               'GAS_PEDAL.GAS_RELEASED']
     assert 'converter_release' in written['provenance']
-    out = tmp_path_factory.mktemp('rav4_coast') / 'run'
-    assert cli.main(['run', '--scenario', str(ROOT / 'tests/scenarios/rav4_coast.yaml'),
-                     '--mode', 'inprocess', '--seed', '3',
-                     '--clients', 'brake,bus,powertrain,sensor', '--out', str(out),
-                     '--quiet']) == 0
+    out = rav4_coast_run
     frames = read_run(out).frames
     with pytest.warns(UserWarning, match='PCS_HUD'):
         profile = load_profile(tmp_path / 'profile.yaml')

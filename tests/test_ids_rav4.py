@@ -128,8 +128,7 @@ RAV4 = load_preset('rav4_2018_2.5')
 
 
 @pytest.fixture(scope='module')
-def coast(tmp_path_factory: pytest.TempPathFactory) -> tuple[FrameBatch, np.ndarray,
-                                                             np.ndarray]:
+def coast(rav4_coast_run: Path) -> tuple[FrameBatch, np.ndarray, np.ndarray]:
     """tests/scenarios/rav4_coast.yaml (seed 3): cruise, then 23 s off the accelerator. The
     frames, and per frame (from the run's own powertrain state, ecu_states.parquet, the
     latest tick at each frame; not from the frames the IDS reads): whether it is an
@@ -137,11 +136,7 @@ def coast(tmp_path_factory: pytest.TempPathFactory) -> tuple[FrameBatch, np.ndar
     than the profile's relative tolerance, above the profile's lock-up speed (the preset
     releases lock-up off the accelerator and on the brake, torque_converter.
     lockup_release_off_pedal, [TOY-ECT]), and the gear line there [rpm]."""
-    out = tmp_path_factory.mktemp('rav4_coast') / 'run'
-    assert cli.main(['run', '--scenario', str(ROOT / 'tests/scenarios/rav4_coast.yaml'),
-                     '--mode', 'inprocess', '--seed', '3',
-                     '--clients', 'brake,bus,powertrain,sensor', '--out', str(out),
-                     '--quiet']) == 0
+    out = rav4_coast_run
     drive = read_run(out).frames
     with pytest.warns(UserWarning, match='PCS_HUD'):
         eng = load_profile(packaged('rav4_profile.yaml')).engine

@@ -51,6 +51,7 @@ must be tighter than that.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -444,27 +445,22 @@ def _coast(batch: FrameBatch, roles: Roles, wheels: list[Series], ts: np.ndarray
     coast = np.zeros(ts.shape[0], bool)
     used: list[str] = []
     bits: list[str] = []
-    for name in roles.brake_switches:
-        got = _latest(batch, roles, name, ts)
-        if got is not None:
-            coast |= (got[0] > 0.5) | ~got[1]
-            used.append(f'{name} on')
-            bits.append(name)
-            break
+    brake = _first_bit(batch, roles, roles.brake_switches, ts)
+    if brake is not None:
+        coast |= brake[0]
+        used.append(f'{brake[1]} on')
+        bits.append(brake[1])
     else:
         got = _latest(batch, roles, roles.brake_pressure, ts) if roles.brake_pressure else None
         if got is not None:
             coast |= (got[0] > BRAKE_ON * got[2]) | ~got[1]
             used.append(f'{roles.brake_pressure} > {BRAKE_ON:g} of {got[2]:g}')
-    pedal = False
-    for name in roles.pedal_released:
-        got = _latest(batch, roles, name, ts)
-        if got is not None:
-            coast |= (got[0] > 0.5) | ~got[1]
-            used.append(f'{name} on')
-            bits.append(name)
-            pedal = True
-            break
+    released = _first_bit(batch, roles, roles.pedal_released, ts)
+    pedal = released is not None
+    if released is not None:
+        coast |= released[0]
+        used.append(f'{released[1]} on')
+        bits.append(released[1])
     got = _latest(batch, roles, roles.pedal, ts) if roles.pedal else None
     if got is not None:
         coast |= (got[0] <= COAST_PEDAL * got[2]) | ~got[1]
@@ -474,6 +470,16 @@ def _coast(batch: FrameBatch, roles: Roles, wheels: list[Series], ts: np.ndarray
         coast |= _decelerating(wheels, ts)
         used.append(f'no pedal signal: driven wheels slowing over +-{DECEL_HALF_WINDOW_S:g} s')
     return coast, ', or '.join(used), tuple(bits)
+
+
+def _first_bit(batch: FrameBatch, roles: Roles, names: Iterable[str], ts: np.ndarray
+               ) -> tuple[np.ndarray, str] | None:
+    """The first on/off signal of ``names`` the log holds: per sample, on or stale; its name."""
+    for name in names:
+        got = _latest(batch, roles, name, ts)
+        if got is not None:
+            return (got[0] > 0.5) | ~got[1], name
+    return None
 
 
 def _decelerating(wheels: list[Series], ts: np.ndarray) -> np.ndarray:
