@@ -20,6 +20,7 @@ candump with `simdat export` and identified with `simdat identify --dbc`.
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -148,7 +149,9 @@ def test_written_files_load_and_are_reproducible(drive: tuple[str, Path, Path],
     _identify(log, dbc, preset, second, capsys)
     for name in ('profile.yaml', 'preset.yaml'):
         assert (first / name).read_bytes() == (second / name).read_bytes()
-    profile = load_profile(first / 'profile.yaml')
+    with warnings.catch_warnings():   # the Toyota DBC's PCS_HUD overlap (test_profile)
+        warnings.filterwarnings('ignore', message='.*PCS_HUD', category=UserWarning)
+        profile = load_profile(first / 'profile.yaml')
     assert profile.engine is not None
     assert len(profile.engine.gear_ratios) == load_preset(preset).transmission.gear_count
     vehicle = load_vehicle_params(first / 'preset.yaml')
