@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import faulthandler
 import json
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -334,6 +336,13 @@ def main(args: list[str] | None = None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         code, reason = EXIT_INTERRUPTED, 'interrupted'
     finally:
+        # The recording is finalised: a second SIGINT (a terminal's Ctrl-C reaches every
+        # process of the group, and `simdat run` forwards its own) must not break the teardown
+        # into a traceback and a signal exit (seen once in CI).
+        in_main = threading.current_thread() is threading.main_thread()
+        previous = signal.getsignal(signal.SIGINT) if in_main else None
+        if in_main:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         # A shutdown that hung after the summary (seen once in CI) leaves every thread's stack
         # in the log before the runner's 30 s grace ends.
         faulthandler.dump_traceback_later(_SHUTDOWN_DUMP_S, exit=False)
@@ -344,6 +353,9 @@ def main(args: list[str] | None = None) -> None:
         node.destroy_node()
         rclpy.try_shutdown()
         faulthandler.cancel_dump_traceback_later()
+        if in_main:   # rclpy's own handler, if it was one, is gone with rclpy
+            signal.signal(signal.SIGINT, previous if previous is not None
+                          else signal.default_int_handler)
     if args is None:
         exit_process(code)
     sys.exit(code)
