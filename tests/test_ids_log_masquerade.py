@@ -14,10 +14,9 @@ import cantools
 import numpy as np
 import pytest
 
-from simdat_ids.attacks.log_masquerade import _with_raw
 from simdat_ids.detection.ids_client import packaged
 from simdat_ids.detection.profile import Profile, load_profile
-from simdat_ids.detection.signals import decode_raw
+from simdat_ids.detection.signals import decode_raw, encode_raw
 from simdat_ids.evaluation.log_reader import read_log
 from simdat_ids.rules.integrity import expected_checksum
 from simdat_supervisor import cli
@@ -127,7 +126,7 @@ def test_bad_input_is_one_line(drive: Path, tmp_path: Path, args: list[str], mes
     assert not (tmp_path / 'x.log').exists()
 
 
-def test_with_raw_is_the_inverse_of_decode_raw(profile: Profile) -> None:
+def test_encode_raw_is_the_inverse_of_decode_raw(profile: Profile) -> None:
     rng = np.random.Generator(np.random.PCG64(11))
     for spec in profile.signals.values():
         for _ in range(20):
@@ -135,9 +134,9 @@ def test_with_raw_is_the_inverse_of_decode_raw(profile: Profile) -> None:
             width = 1 << spec.length
             raw = int(rng.integers(-(width // 2), width // 2)) if spec.signed else int(
                 rng.integers(0, width))
-            new = _with_raw(payload, spec, raw)
+            new = encode_raw(payload, spec, raw)
             row = np.frombuffer(new, np.uint8)[None, :]
             assert int(decode_raw(row, spec)[0]) == raw, spec.name
             # Every other bit as it was: writing the old raw value back gives the payload.
             old = int(decode_raw(np.frombuffer(payload, np.uint8)[None, :], spec)[0])
-            assert _with_raw(new, spec, old) == payload, spec.name
+            assert encode_raw(new, spec, old) == payload, spec.name

@@ -9,12 +9,12 @@ import warnings
 
 import numpy as np
 
-from simdat_ids.attacks.log_masquerade import _with_raw
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.ids_client import packaged
 from simdat_ids.detection.model import calibrate
 from simdat_ids.detection.profile import load_profile
+from simdat_ids.detection.signals import encode_raw
 from simdat_ids.rules.integrity_stream import frame_checksum
 from simdat_ids.rules.range_rule import declared_states
 
@@ -32,11 +32,11 @@ def test_physical_quantities_are_not_bounded_by_training() -> None:
     def frames(start: int, n: int, speed_kmh: float, gear_raw: int) -> FrameBatch:
         times, ids, payloads = [], [], []
         for k in range(n):
-            body = _with_raw(bytes(8), speed, round(speed_kmh / speed.scale))
-            body = _with_raw(body, check.checksum_spec, frame_checksum(check, body, 8))
+            body = encode_raw(bytes(8), speed, round(speed_kmh / speed.scale))
+            body = encode_raw(body, check.checksum_spec, frame_checksum(check, body, 8))
             times += [start + k * PERIOD_NS, start + k * PERIOD_NS + 5_000_000]
             ids += [0xB4, 0x3BC]
-            payloads += [body, _with_raw(bytes(8), gear, gear_raw)]
+            payloads += [body, encode_raw(bytes(8), gear, gear_raw)]
         return FrameBatch.from_arrays(times, ids, payloads)
 
     model = calibrate(frames(0, 300, 0.0, 32), profile)   # parked: speed 0, selector in P

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import warnings
 
-from simdat_ids.attacks.log_masquerade import _with_raw
 from simdat_ids.detection.alerts import RULE_KINEMATIC
 from simdat_ids.detection.detector import Detector
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.ids_client import packaged
 from simdat_ids.detection.model import calibrate
 from simdat_ids.detection.profile import Profile, load_profile
+from simdat_ids.detection.signals import encode_raw
 
 WHEELS = [f'WHEEL_SPEEDS.WHEEL_SPEED_{w}' for w in ('FL', 'FR', 'RL', 'RR')]
 PERIOD_NS = 12_500_000  # 80 Hz [OP]
@@ -23,7 +23,7 @@ def _frames(profile: Profile, start_ns: int, n: int, kmh: tuple[float, float, fl
     payload = bytes(8)
     for name, value in zip(WHEELS, kmh, strict=True):
         spec = profile.signals[name]
-        payload = _with_raw(payload, spec, round((value - spec.offset) / spec.scale))
+        payload = encode_raw(payload, spec, round((value - spec.offset) / spec.scale))
     key = profile.signals[WHEELS[0]].frame_key
     return FrameBatch.from_arrays([start_ns + k * PERIOD_NS for k in range(n)], [key] * n,
                                   [payload] * n)

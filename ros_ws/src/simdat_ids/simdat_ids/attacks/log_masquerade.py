@@ -17,7 +17,7 @@ import numpy as np
 
 from simdat_ids.detection.frames import FrameBatch
 from simdat_ids.detection.profile import Profile
-from simdat_ids.detection.signals import SignalSpec, decode_raw
+from simdat_ids.detection.signals import SignalSpec, decode_raw, encode_raw
 from simdat_ids.errors import InputError
 from simdat_ids.rules.integrity_stream import frame_checksum
 
@@ -81,11 +81,11 @@ def masquerade(batch: FrameBatch, capture_start_ns: int, profile: Profile,
     for row in np.nonzero(hit)[0].tolist():
         share = 1.0 if ramp_ns == 0 else min((int(t[row]) - start_ns) / ramp_ns, 1.0)
         raw = raw_target if share >= 1.0 else round(start_raw + (raw_target - start_raw) * share)
-        payload = _with_raw(bytes(data[row]), spec, raw)
+        payload = encode_raw(bytes(data[row]), spec, raw)
         dlc = int(batch.dlc[row])
         for chk in checks:
             if dlc >= chk.length and chk.checksum_spec is not None:
-                payload = _with_raw(payload, chk.checksum_spec,
+                payload = encode_raw(payload, chk.checksum_spec,
                                     frame_checksum(chk, payload, dlc))
         data[row] = np.frombuffer(payload, np.uint8)
     out = FrameBatch(batch.time_ns, batch.arbitration_id, batch.dlc, data, batch.is_extended)
@@ -102,18 +102,3 @@ def _raw(spec: SignalSpec, value: float, name: str) -> int:
                          f'{high * spec.scale + spec.offset:g} {spec.unit}'.rstrip())
     return raw
 
-
-def _with_raw(payload: bytes, spec: SignalSpec, raw: int) -> bytes:
-    """``payload`` (8 bytes) with ``spec``'s bits set to ``raw`` (two's complement if signed);
-    the inverse of ``decode_raw``."""
-    mask = (1 << spec.length) - 1
-    value = raw & mask
-    if spec.big_endian:
-        word = int.from_bytes(payload, 'big')
-        msb = (spec.start_bit // 8) * 8 + (7 - spec.start_bit % 8)
-        shift = 64 - msb - spec.length
-        word = (word & ~(mask << shift)) | (value << shift)
-        return word.to_bytes(8, 'big')
-    word = int.from_bytes(payload, 'little')
-    word = (word & ~(mask << spec.start_bit)) | (value << spec.start_bit)
-    return word.to_bytes(8, 'little')

@@ -81,8 +81,9 @@ def run(args: argparse.Namespace) -> int:
     start_ns = report.first_time_ns if report.first_time_ns >= 0 else int(batch.time_ns[0])
     attack = Masquerade(args.signal, args.value, args.start, args.duration, args.ramp_s)
     result = masquerade(batch, start_ns, profile, attack)
-    interface = args.channel or (report.interfaces[0][0] if report.interfaces else 'can0')
-    write_bytes_atomic(out, candump_text(result.batch, interface or 'can0').encode())
+    # The one interface read ('' for python-can messages without a channel: can0).
+    interface = args.channel or (report.interfaces[0][0] if report.interfaces else '') or 'can0'
+    write_bytes_atomic(out, candump_text(result.batch, interface).encode())
     # Times in the labels count from the written log's first line (its first kept frame).
     first_ns = int(result.batch.time_ns[0])
     hit_ns = result.batch.time_ns[result.hit]

@@ -47,11 +47,17 @@ class SignalSpec:
         return SI_FACTORS.get(self.unit.lower(), 1.0)
 
     @property
+    def big_endian_shift(self) -> int:
+        """Big endian: the signal's right shift in the payload read as one big-endian 64-bit
+        word (its sawtooth start bit is the MSB)."""
+        msb = (self.start_bit // 8) * 8 + (7 - self.start_bit % 8)
+        return 64 - msb - self.length
+
+    @property
     def bytes_needed(self) -> int:
         """Payload bytes a frame needs to carry the whole signal."""
         if self.big_endian:
-            msb = (self.start_bit // 8) * 8 + (7 - self.start_bit % 8)
-            return (msb + self.length + 7) // 8
+            return (64 - self.big_endian_shift + 7) // 8
         return (self.start_bit + self.length + 7) // 8
 
 
@@ -63,8 +69,7 @@ def decode_raw(data: np.ndarray, spec: SignalSpec) -> np.ndarray:
         packed = np.zeros(data.shape[0], np.uint64)
         for k in range(8):
             packed = (packed << np.uint64(8)) | word[:, k]
-        msb = (spec.start_bit // 8) * 8 + (7 - spec.start_bit % 8)
-        shift = np.uint64(64 - msb - spec.length)
+        shift = np.uint64(spec.big_endian_shift)
     else:
         packed = np.ascontiguousarray(data).view('<u8').reshape(-1)
         shift = np.uint64(spec.start_bit)
@@ -73,6 +78,20 @@ def decode_raw(data: np.ndarray, spec: SignalSpec) -> np.ndarray:
         sign = np.int64(1 << (spec.length - 1))
         raw = np.where(raw >= sign, raw - (sign << np.int64(1)), raw)
     return raw
+
+
+def encode_raw(payload: bytes, spec: SignalSpec, raw: int) -> bytes:
+    """``payload`` (8 bytes) with ``spec``'s bits set to ``raw`` (two's complement if signed)
+    and every other bit kept: the inverse of ``decode_raw``."""
+    mask = (1 << spec.length) - 1
+    value = raw & mask
+    if spec.big_endian:
+        shift = spec.big_endian_shift
+        word = int.from_bytes(payload, 'big')
+        return ((word & ~(mask << shift)) | (value << shift)).to_bytes(8, 'big')
+    word = int.from_bytes(payload, 'little')
+    word = (word & ~(mask << spec.start_bit)) | (value << spec.start_bit)
+    return word.to_bytes(8, 'little')
 
 
 def decode(batch: FrameBatch, spec: SignalSpec) -> tuple[np.ndarray, np.ndarray]:

@@ -26,11 +26,7 @@ class ScalarSignal:
         self.spec = spec
         self.needed = spec.bytes_needed
         self.big_endian = spec.big_endian
-        if spec.big_endian:
-            msb = (spec.start_bit // 8) * 8 + (7 - spec.start_bit % 8)
-            self.shift = 64 - msb - spec.length
-        else:
-            self.shift = spec.start_bit
+        self.shift = spec.big_endian_shift if spec.big_endian else spec.start_bit
         self.mask = (1 << spec.length) - 1
         self.sign = (1 << (spec.length - 1)) if spec.signed else 0
         self.scale = spec.scale

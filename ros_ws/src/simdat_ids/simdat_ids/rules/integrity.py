@@ -129,15 +129,12 @@ def _judged(feat: Features, chk: IntegrityCheck
         out.append((checksum_name(chk), rows, got, want, got != want))
     if chk.counter_spec is not None and chk.counter_modulo > 1:
         counter = decode_raw(data, chk.counter_spec)
-        if rows.shape[0] == 0:
-            out.append((counter_name(chk), rows, counter, counter, counter != counter))
-        else:
-            prev = feat.prev[rows]
-            pos = np.minimum(np.searchsorted(rows, prev), rows.shape[0] - 1)
-            has = (prev >= 0) & (rows[pos] == prev)
-            expected = (counter[pos] + 1) % chk.counter_modulo
-            out.append((counter_name(chk), rows[has], counter[has], expected[has],
-                        (counter != expected)[has]))
+        prev = feat.prev[rows]   # no rows: every array below is empty
+        pos = np.minimum(np.searchsorted(rows, prev), rows.shape[0] - 1)
+        has = (prev >= 0) & (rows[pos] == prev)
+        expected = (counter[pos] + 1) % chk.counter_modulo
+        out.append((counter_name(chk), rows[has], counter[has], expected[has],
+                    (counter != expected)[has]))
     return out
 
 
